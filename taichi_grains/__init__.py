@@ -1,0 +1,36 @@
+"""taichi_grains: vibrated dry and wet granular layers, time-stepped hard spheres on Taichi.
+
+Importing the package does not import Taichi or initialise a backend; ``init`` (or the first
+``simulate``) does. Analysis, rendering and I/O work on NumPy arrays and saved trajectories.
+"""
+
+from .config import SimulationConfig
+from .errors import ConfigError, SimulationError
+from .laws import ConstantRestitution, DryRestitution, WetRestitution
+from .trajectory import Trajectory
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "SimulationConfig",
+    "ConfigError",
+    "SimulationError",
+    "ConstantRestitution",
+    "DryRestitution",
+    "WetRestitution",
+    "Trajectory",
+    "InitialState",
+    "init",
+    "simulate",
+    "simulate_many",
+    "__version__",
+]
+
+
+def __getattr__(name):
+    # The driver pulls in Taichi; load it only when a user asks for it.
+    if name in ("init", "simulate", "simulate_many", "InitialState"):
+        from . import simulate as _simulate
+
+        return getattr(_simulate, name)
+    raise AttributeError(f"module 'taichi_grains' has no attribute {name!r}")

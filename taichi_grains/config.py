@@ -1,0 +1,345 @@
+"""``SimulationConfig``: every parameter of one run, frozen and validated on construction.
+
+The defaults are the paper's reference point (Yue, Yan & Huang, section "Methods", Table 1 and the
+Fig. 1 caption): N = 700 glass spheres of d = 0.8 mm in a 200 d x 14 d container, f = 70 Hz,
+Gamma = 30, wet law St_c = 40, e_inf = 0.91, 7 s, 50 frames per cycle. ``SimulationConfig()``
+therefore runs the paper's wet scene.
+
+Driving (PHYSICS.md §3): the bottom and the lid move together, z_c(t) = A sin(2 pi f t) with
+A = Gamma g / (2 pi f)^2 and peak velocity v0 = Gamma g / (2 pi f).
+
+Modelling details the paper leaves open are fields here, and every output records them:
+``tangential_restitution`` (e_t), ``rest_velocity`` (the dry rest rule), ``n_sweeps``,
+``overlap_correction``, ``dt`` and, inside ``WetRestitution``, the Stokes convention.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from dataclasses import dataclass, field
+
+from .errors import ConfigError
+from .laws import (
+    ConstantRestitution,
+    DryRestitution,
+    RestitutionLaw,
+    WetRestitution,
+    law_from_dict,
+    law_to_dict,
+)
+
+OVERLAP_CORRECTIONS = ("backoff", "push")
+PRECISIONS = ("f64", "f32")
+PLACEMENTS = ("random", "lattice")
+
+# Per-step relative displacement limits, in diameters, for the fastest expected impact (see
+# ``max_relative_speed``). The default dt keeps it at or below DEFAULT_STEP_FRACTION; a user dt
+# above UNSAFE_STEP_FRACTION is refused because overlaps grow past ~10 % d and pairs can tunnel.
+DEFAULT_STEP_FRACTION = 0.025
+UNSAFE_STEP_FRACTION = 0.1
+DEFAULT_MAX_DT = 1.0e-5
+
+
+def _fail(name: str, value, unit: str, rule: str, fix: str):
+    shown = f"{value!r} {unit}".rstrip()
+    raise ConfigError(f"SimulationConfig.{name} = {shown} is invalid: {rule}. {fix}".rstrip())
+
+
+def _is_real(value) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def _is_int(value) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
+@dataclass(frozen=True)
+class SimulationConfig:
+    """One simulation of hard disks in a vibrated, laterally periodic container (SI units).
+
+    Parameters
+    ----------
+    n_particles : int
+        Number of spheres N [-].
+    diameter : float
+        Sphere diameter d [m].
+    density : float
+        Material density rho_p [kg/m^3] (enters the Stokes number only; all masses are equal).
+    width : float
+        Container width L_x, periodic in x [m].
+    height : float
+        Container height L_z from bottom to lid [m].
+    frequency : float
+        Driving frequency f [Hz]; also sets the frame interval 1/(M f).
+    gamma : float
+        Dimensionless peak acceleration Gamma = 4 pi^2 f^2 A / g [-]; 0 is a still container.
+    gravity : float
+        Gravitational acceleration g, pointing to -z [m/s^2].
+    restitution : law
+        Normal restitution law for particle-particle impacts (``DryRestitution``,
+        ``WetRestitution`` or ``ConstantRestitution``).
+    wall_restitution : law or None
+        Law for impacts on the bottom and the lid; ``None`` uses ``restitution`` (the paper: "The
+        same rule is applied to particle-wall collisions").
+    tangential_restitution : float
+        e_t, the factor on the tangential relative velocity in every impact, 0..1 [-]. The paper
+        does not state it; 1 (smooth) is the default (PHYSICS.md §2.5).
+    rest_velocity : float or None
+        Rest rule: impacts with normal speed below it get e = 0 [m/s]. ``None`` means 2 g dt,
+        which stops the chatter of a resting dry grain (PHYSICS.md finding 2); 0 disables it.
+    duration : float
+        Simulated time [s].
+    frames_per_cycle : int
+        Frames recorded per driving cycle, M [-].
+    dt : float or None
+        Largest allowed time step [s]. The step actually used divides the frame interval
+        exactly (``time_step``). ``None`` picks min(1e-5 s, 0.025 d / v_max).
+    n_sweeps : int
+        Gauss-Seidel sweeps over the contacts per step [-].
+    overlap_correction : str
+        ``"backoff"``: move the colliding bodies back along their pre-impact paths to the time of
+        impact and forward with the new velocities (no energy is created by the correction);
+        ``"push"``: push overlapping pairs apart by half the overlap each and clamp to walls.
+        In both modes a residual overlap is pushed apart.
+    precision : str
+        ``"f64"`` (default, the reference) or ``"f32"`` for the engine's state.
+    placement : str
+        Initial positions: ``"random"`` (non-overlapping random sequential placement from
+        ``seed``) or ``"lattice"`` (triangular rows from the bottom, jittered by ``seed``).
+    periodic_z : bool
+        Test geometry: no walls, periodic in z too (needs gamma = 0 and gravity = 0); for the
+        kinetic-theory checks of a homogeneous gas.
+    seed : int
+        Seed of the initial placement [-].
+    """
+
+    n_particles: int = 700
+    diameter: float = 0.8e-3
+    density: float = 2500.0
+    width: float = 0.16
+    height: float = 0.0112
+    frequency: float = 70.0
+    gamma: float = 30.0
+    gravity: float = 9.81
+    restitution: RestitutionLaw = field(default_factory=WetRestitution)
+    wall_restitution: RestitutionLaw | None = None
+    tangential_restitution: float = 1.0
+    rest_velocity: float | None = None
+    duration: float = 7.0
+    frames_per_cycle: int = 50
+    dt: float | None = None
+    n_sweeps: int = 1
+    overlap_correction: str = "backoff"
+    precision: str = "f64"
+    placement: str = "random"
+    periodic_z: bool = False
+    seed: int = 1
+
+    def __post_init__(self):
+        self._validate()
+
+    # ---------------------------------------------------------------- validation
+    def _validate(self):
+        if not _is_int(self.n_particles) or self.n_particles < 1:
+            _fail("n_particles", self.n_particles, "", "it must be an integer >= 1",
+                  "Give at least one particle (the paper uses 700).")
+        for name, unit, fix in (
+            ("diameter", "m", "The paper uses 0.8e-3 m."),
+            ("density", "kg/m^3", "Glass is 2500 kg/m^3."),
+            ("width", "m", "The paper uses 200 d = 0.16 m."),
+            ("height", "m", "The paper uses 14 d = 0.0112 m."),
+            ("frequency", "Hz", "The paper uses 30 to 90 Hz."),
+            ("duration", "s", "The paper runs 7 s."),
+        ):
+            value = getattr(self, name)
+            if not _is_real(value) or value <= 0:
+                _fail(name, value, unit, "it must be a finite number > 0", fix)
+        for name, unit, fix in (
+            ("gamma", "", "Use 0 for a still container; the paper scans about 5 to 40."),
+            ("gravity", "m/s^2", "Use 9.81, or 0 for a gas without gravity."),
+        ):
+            value = getattr(self, name)
+            if not _is_real(value) or value < 0:
+                _fail(name, value, unit, "it must be a finite number >= 0", fix)
+        d = self.diameter
+        if self.width < 3 * d:
+            _fail("width", self.width, "m", f"it must be at least 3 diameters (3 d = {3 * d:g} m)"
+                  " for the periodic cell list", "Widen the container.")
+        min_height = 3 * d if self.periodic_z else d
+        if self.height < min_height:
+            _fail("height", self.height, "m",
+                  f"it must be at least {min_height / d:g} diameters ({min_height:g} m)",
+                  "Raise the lid.")
+        for name, law in (("restitution", self.restitution),
+                          ("wall_restitution", self.wall_restitution)):
+            if law is None and name == "wall_restitution":
+                continue
+            if not isinstance(law, (DryRestitution, WetRestitution, ConstantRestitution)):
+                _fail(name, law, "", "it must be a DryRestitution, WetRestitution or"
+                      " ConstantRestitution", "For example restitution=tg.DryRestitution(0.1).")
+        e_t = self.tangential_restitution
+        if not _is_real(e_t) or not 0.0 <= e_t <= 1.0:
+            _fail("tangential_restitution", e_t, "", "it must be a number in [0, 1]",
+                  "Use 1 for smooth spheres.")
+        if self.rest_velocity is not None and (
+                not _is_real(self.rest_velocity) or self.rest_velocity < 0):
+            _fail("rest_velocity", self.rest_velocity, "m/s", "it must be None or a number >= 0",
+                  "Use None for 2 g dt, or 0 to disable the rest rule.")
+        if not _is_int(self.frames_per_cycle) or self.frames_per_cycle < 1:
+            _fail("frames_per_cycle", self.frames_per_cycle, "", "it must be an integer >= 1",
+                  "The paper records 50 frames per cycle.")
+        if not _is_int(self.n_sweeps) or not 1 <= self.n_sweeps <= 1000:
+            _fail("n_sweeps", self.n_sweeps, "", "it must be an integer in 1..1000",
+                  "Use 1 (the default) or a few more for stiff clusters.")
+        for name, allowed in (("overlap_correction", OVERLAP_CORRECTIONS),
+                              ("precision", PRECISIONS), ("placement", PLACEMENTS)):
+            if getattr(self, name) not in allowed:
+                _fail(name, getattr(self, name), "", f"it must be one of {allowed}",
+                      f"Use {allowed[0]!r}.")
+        if not isinstance(self.periodic_z, bool):
+            _fail("periodic_z", self.periodic_z, "", "it must be True or False", "")
+        if self.gravity == 0 and self.gamma != 0:
+            _fail("gamma", self.gamma, "", "Gamma = 4 pi^2 f^2 A / g is defined relative to gravity,"
+                  " so gravity = 0 needs gamma = 0", "Set gamma=0.0 or a gravity > 0.")
+        if self.periodic_z and (self.gamma != 0 or self.gravity != 0):
+            _fail("periodic_z", True, "", "a z-periodic box has no walls, so it needs gamma = 0"
+                  f" and gravity = 0 (got gamma = {self.gamma}, gravity = {self.gravity})",
+                  "Set gamma=0.0 and gravity=0.0, or periodic_z=False.")
+        if not _is_int(self.seed) or self.seed < 0:
+            _fail("seed", self.seed, "", "it must be an integer >= 0", "")
+        if self.dt is not None:
+            if not _is_real(self.dt) or self.dt <= 0:
+                _fail("dt", self.dt, "s", "it must be None or a finite number > 0",
+                      "Use None for the safe default.")
+            step = self.max_relative_speed * self.dt / d
+            if step > UNSAFE_STEP_FRACTION:
+                safe = DEFAULT_STEP_FRACTION * d / self.max_relative_speed
+                _fail("dt", self.dt, "s",
+                      f"at the expected fastest relative speed {self.max_relative_speed:.3g} m/s"
+                      f" (2 v0 + sqrt(2 g L_z)) a step moves {step:.3g} d, above the safe limit"
+                      f" {UNSAFE_STEP_FRACTION} d (collisions would be missed)",
+                      f"Use dt <= {safe:.3g} s (0.025 d per step), or dt=None.")
+        if self.n_frames > 50_000_000:
+            _fail("duration", self.duration, "s", f"it gives {self.n_frames} frames",
+                  "Shorten the run or lower frames_per_cycle.")
+
+    # ---------------------------------------------------------------- derived values
+    @property
+    def radius(self) -> float:
+        """Sphere radius d/2 [m]."""
+        return 0.5 * self.diameter
+
+    @property
+    def mass(self) -> float:
+        """Mass of one sphere, rho pi d^3 / 6 [kg]."""
+        return self.density * math.pi * self.diameter**3 / 6.0
+
+    @property
+    def angular_frequency(self) -> float:
+        """omega = 2 pi f [rad/s]."""
+        return 2.0 * math.pi * self.frequency
+
+    @property
+    def amplitude(self) -> float:
+        """A = Gamma g / omega^2 [m] (paper, Methods)."""
+        return self.gamma * self.gravity / self.angular_frequency**2
+
+    @property
+    def peak_velocity(self) -> float:
+        """v0 = A omega = Gamma g / (2 pi f) [m/s] (paper, section 4)."""
+        return self.amplitude * self.angular_frequency
+
+    @property
+    def wall_law(self) -> RestitutionLaw:
+        """The law used for bottom and lid impacts."""
+        return self.restitution if self.wall_restitution is None else self.wall_restitution
+
+    @property
+    def max_relative_speed(self) -> float:
+        """Expected fastest impact speed 2 v0 + sqrt(2 g L_z) [m/s] (PHYSICS.md §6.1)."""
+        return max(2.0 * self.peak_velocity + math.sqrt(2.0 * self.gravity * self.height), 0.1)
+
+    @property
+    def frame_interval(self) -> float:
+        """Time between recorded frames, 1/(M f) [s]."""
+        return 1.0 / (self.frames_per_cycle * self.frequency)
+
+    @property
+    def n_frames(self) -> int:
+        """Recorded frames including t = 0: round(duration / frame_interval) + 1 [-]."""
+        return int(round(self.duration / self.frame_interval)) + 1
+
+    @property
+    def steps_per_frame(self) -> int:
+        """Time steps between frames; the step ``time_step`` divides the frame interval [-]."""
+        if self.dt is not None:
+            target = self.dt
+        else:
+            target = min(DEFAULT_MAX_DT, DEFAULT_STEP_FRACTION * self.diameter
+                         / self.max_relative_speed)
+        return max(1, math.ceil(self.frame_interval / target * (1 - 1e-12)))
+
+    @property
+    def time_step(self) -> float:
+        """Time step actually used, frame_interval / steps_per_frame <= dt [s]."""
+        return self.frame_interval / self.steps_per_frame
+
+    @property
+    def resolved_rest_velocity(self) -> float:
+        """Rest-rule speed in force: ``rest_velocity`` or 2 g dt [m/s]."""
+        if self.rest_velocity is not None:
+            return float(self.rest_velocity)
+        return 2.0 * self.gravity * self.time_step
+
+    @property
+    def area_fraction(self) -> float:
+        """N pi d^2 / (4 L_x L_z) [-]."""
+        return self.n_particles * math.pi * self.diameter**2 / (4 * self.width * self.height)
+
+    def replace(self, **changes) -> SimulationConfig:
+        """A copy with ``changes`` applied (and validated); for sweeps."""
+        return dataclasses.replace(self, **changes)
+
+    # ---------------------------------------------------------------- serialisation
+    def to_dict(self) -> dict:
+        data = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        data["restitution"] = law_to_dict(self.restitution)
+        if self.wall_restitution is not None:
+            data["wall_restitution"] = law_to_dict(self.wall_restitution)
+        return data
+
+    def resolved(self) -> dict:
+        """Values derived from the fields that a run actually used (recorded with every output)."""
+        return {
+            "time_step": self.time_step,
+            "steps_per_frame": self.steps_per_frame,
+            "rest_velocity": self.resolved_rest_velocity,
+            "amplitude": self.amplitude,
+            "peak_velocity": self.peak_velocity,
+            "frame_interval": self.frame_interval,
+            "n_frames": self.n_frames,
+            "restitution": self.restitution.describe(),
+            "wall_restitution": self.wall_law.describe(),
+        }
+
+    def to_json(self) -> str:
+        return json.dumps(self.to_dict(), sort_keys=True)
+
+    @classmethod
+    def from_dict(cls, data: dict) -> SimulationConfig:
+        data = dict(data)
+        known = {f.name for f in dataclasses.fields(cls)}
+        unknown = set(data) - known
+        if unknown:
+            raise ConfigError(f"SimulationConfig fields {sorted(unknown)} are unknown: known"
+                              f" fields are {sorted(known)}.")
+        data["restitution"] = law_from_dict(data["restitution"])
+        if data.get("wall_restitution") is not None:
+            data["wall_restitution"] = law_from_dict(data["wall_restitution"])
+        return cls(**data)
+
+    @classmethod
+    def from_json(cls, text: str) -> SimulationConfig:
+        return cls.from_dict(json.loads(text))
