@@ -7,6 +7,7 @@ Importing the package does not import Taichi or initialise a backend; ``init`` (
 from .config import SimulationConfig
 from .errors import ConfigError, SimulationError
 from .laws import ConstantRestitution, DryRestitution, WetRestitution
+from .placement import InitialState
 from .trajectory import Trajectory
 
 __version__ = "0.1.0"
@@ -23,14 +24,15 @@ __all__ = [
     "init",
     "simulate",
     "simulate_many",
+    "stream",
     "__version__",
 ]
 
 
 def __getattr__(name):
     # The driver pulls in Taichi; load it only when a user asks for it.
-    if name in ("init", "simulate", "simulate_many", "InitialState"):
-        from . import simulate as _simulate
+    if name in ("init", "simulate", "simulate_many", "stream"):
+        from . import driver
 
-        return getattr(_simulate, name)
+        return getattr(driver, name)
     raise AttributeError(f"module 'taichi_grains' has no attribute {name!r}")

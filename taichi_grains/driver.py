@@ -1,0 +1,301 @@
+"""Host driver: ``simulate`` and ``simulate_many``.
+
+Configs that share a geometry (d, L_x, L_z, periodic_z, precision) run together in one
+``BatchEngine``: one kernel launch advances every system by a chunk of frames, and the frame
+buffer is flushed to NumPy once per chunk (the one place data crosses from device to host).
+``stream`` hands each chunk to a consumer, so callers such as sweeps can reduce frames on the
+fly instead of keeping whole trajectories.
+"""
+
+from __future__ import annotations
+
+import sys
+import time as _time
+from collections.abc import Callable, Sequence
+
+import numpy as np
+
+from . import __version__
+from .config import DEFAULT_STEP_FRACTION, SimulationConfig
+from .errors import ConfigError, SimulationError
+from .placement import InitialState, initial_state
+from .trajectory import Trajectory
+
+# Frame buffers of one launch stay below this size [bytes].
+CHUNK_BUFFER_BYTES = 96 * 2**20
+MAX_CHUNK_FRAMES = 2000
+
+__all__ = ["init", "simulate", "simulate_many", "stream", "InitialState"]
+
+
+def init(arch: str = "cpu", threads: int | None = None, offline_cache: bool = True,
+         debug: bool = False) -> dict:
+    """Choose the Taichi backend once (CPU is the default and the reference).
+
+    See ``taichi_grains.engine.backend.init`` for the parameters.
+    """
+    from .engine import backend
+
+    return backend.init(arch=arch, threads=threads, offline_cache=offline_cache, debug=debug)
+
+
+def _ensure_init():
+    from .engine import backend
+
+    if not backend.is_initialized():
+        backend.init()
+    return backend.current()
+
+
+def _geometry_key(c: SimulationConfig):
+    return (c.diameter, c.width, c.height, c.periodic_z, c.precision)
+
+
+def _system_parameters(c: SimulationConfig, pos, vel) -> dict:
+    pair = c.restitution.kernel_parameters(diameter=c.diameter, density=c.density, pair=True)
+    wall = c.wall_law.kernel_parameters(diameter=c.diameter, density=c.density, pair=False)
+    return {
+        "n": c.n_particles, "position": pos, "velocity": vel, "frames": c.n_frames - 1,
+        "dt": c.time_step, "gravity": c.gravity, "omega": c.angular_frequency,
+        "amplitude": c.amplitude, "e_t": c.tangential_restitution,
+        "v_rest": c.resolved_rest_velocity,
+        "pair_kind": pair[0], "pair_p0": pair[1], "pair_p1": pair[2], "pair_p2": pair[3],
+        "wall_kind": wall[0], "wall_p0": wall[1], "wall_p1": wall[2], "wall_p2": wall[3],
+        "steps_per_frame": c.steps_per_frame, "n_sweeps": c.n_sweeps,
+        "backoff": 1 if c.overlap_correction == "backoff" else 0,
+    }
+
+
+class _Progress:
+    """A one-line text progress bar on stderr (no dependency)."""
+
+    def __init__(self, total_frames: int, enabled: bool):
+        self.total = max(total_frames, 1)
+        self.enabled = enabled
+        self.start = _time.perf_counter()
+        self.last = 0.0
+
+    def update(self, done_frames: int, final: bool = False):
+        if not self.enabled:
+            return
+        now = _time.perf_counter()
+        if not final and now - self.last < 0.5:
+            return
+        self.last = now
+        frac = min(done_frames / self.total, 1.0)
+        elapsed = now - self.start
+        eta = elapsed * (1 - frac) / frac if frac > 0 else float("nan")
+        bar = "#" * int(30 * frac) + "." * (30 - int(30 * frac))
+        sys.stderr.write(f"\r[{bar}] {100 * frac:5.1f}%  {elapsed:6.1f} s elapsed,"
+                         f" {eta:6.1f} s left ")
+        if final:
+            sys.stderr.write("\n")
+        sys.stderr.flush()
+
+
+def _status_error(c: SimulationConfig, code: int, particle: int, value: float, t: float) -> str:
+    from .engine import STATUS_MESSAGES
+    from .engine.batch import STATUS_TOO_FAST, STATUS_ESCAPED
+
+    msg = f"simulation stopped at t = {t:.6g} s: {STATUS_MESSAGES[code]} (particle {particle}"
+    if code == STATUS_TOO_FAST:
+        safe = DEFAULT_STEP_FRACTION * c.diameter / value
+        msg += (f", speed {value:.4g} m/s, {value * c.time_step / c.diameter:.3g} d per step at"
+                f" dt = {c.time_step:.4g} s). Use dt <= {safe:.3g} s (0.025 d per step at that"
+                " speed) in SimulationConfig.dt.")
+    elif code == STATUS_ESCAPED:
+        msg += (f", container-frame height {value:.4g} m outside [0, {c.height:g}] m). Use a"
+                f" smaller dt (now {c.time_step:.4g} s) or more n_sweeps (now {c.n_sweeps}).")
+    else:
+        msg += f"). Check the parameters, or use a smaller dt (now {c.time_step:.4g} s)."
+    return msg + " The frames recorded before are kept in error.trajectory."
+
+
+def stream(configs: Sequence[SimulationConfig], on_chunk: Callable, *,
+           initial_states: Sequence[InitialState | None] | None = None,
+           progress: bool | None = None, record_dtype=np.float32) -> list[dict]:
+    """Run ``configs`` and pass every chunk of frames to ``on_chunk``.
+
+    ``on_chunk(index, first_frame, position, velocity)`` gets, for config ``index``, the frames
+    ``first_frame .. first_frame + len(position) - 1`` as (frames, N, 2) arrays [m], [m/s] in the
+    lab frame; frame 0 (the initial state) comes first. Returns one info dict per config
+    (``status``, ``message``, ``frames``, counters, timings).
+    """
+    configs = list(configs)
+    if not configs:
+        raise ConfigError("simulate_many(configs=[]) is invalid: give at least one"
+                          " SimulationConfig.")
+    for k, c in enumerate(configs):
+        if not isinstance(c, SimulationConfig):
+            raise ConfigError(f"configs[{k}] = {c!r} is invalid: it must be a SimulationConfig.")
+    if initial_states is None:
+        initial_states = [None] * len(configs)
+    if len(initial_states) != len(configs):
+        raise ConfigError(f"initial_states has {len(initial_states)} entries but configs has"
+                          f" {len(configs)}: give one (or None) per config.")
+    backend_info = _ensure_init()
+    from .engine import BatchEngine
+
+    if progress is None:
+        progress = sys.stderr.isatty()
+    groups: dict = {}
+    for k, c in enumerate(configs):
+        groups.setdefault(_geometry_key(c), []).append(k)
+    infos: list[dict] = [{} for _ in configs]
+    bar = _Progress(sum(c.n_frames for c in configs), bool(progress))
+    frames_total = 0
+    for key, members in groups.items():
+        members_cfg = [configs[k] for k in members]
+        states = [initial_state(configs[k], initial_states[k]) for k in members]
+        n_max = max(c.n_particles for c in members_cfg)
+        item = np.dtype(record_dtype).itemsize
+        per_frame = len(members) * n_max * 4 * item
+        longest = max(c.n_frames for c in members_cfg) - 1
+        chunk = int(max(1, min(CHUNK_BUFFER_BYTES // per_frame, MAX_CHUNK_FRAMES,
+                               max(longest, 1))))
+        t0 = _time.perf_counter()
+        engine = BatchEngine(len(members), n_max, diameter=key[0], width=key[1], height=key[2],
+                             periodic_z=key[3], precision=key[4], chunk_frames=chunk,
+                             record_dtype=record_dtype)
+        engine.load([_system_parameters(c, p, v) for c, (p, v) in zip(members_cfg, states)])
+        setup = _time.perf_counter() - t0
+        for local, (k, (p, v)) in enumerate(zip(members, states)):
+            on_chunk(k, 0, p[None].astype(record_dtype), v[None].astype(record_dtype))
+            frames_total += 1
+        next_frame = [1] * len(members)
+        t_run = _time.perf_counter()
+        first_launch = None
+        while True:
+            status = engine.status.to_numpy()
+            left = engine.frames_left.to_numpy()
+            if not np.any((left > 0) & (status == 0)):
+                break
+            t_launch = _time.perf_counter()
+            done = engine.advance(chunk)
+            if first_launch is None:
+                first_launch = _time.perf_counter() - t_launch
+            if np.any(done > 0):
+                pos, vel = engine.frames()
+                for local, k in enumerate(members):
+                    m = int(done[local])
+                    if m:
+                        n = configs[k].n_particles
+                        on_chunk(k, next_frame[local], pos[local, :m, :n], vel[local, :m, :n])
+                        next_frame[local] += m
+                        frames_total += m
+            bar.update(frames_total)
+        run_time = _time.perf_counter() - t_run
+        codes, particles, values, steps = engine.status_info()
+        counters = engine.counter_values()
+        final_pos, final_vel = engine.state()
+        for local, k in enumerate(members):
+            c = configs[k]
+            info = {
+                "status": int(codes[local]),
+                "frames": next_frame[local],
+                "steps": int(steps[local]),
+                "counters": counters[local],
+                "setup_seconds": setup,
+                "first_launch_seconds": first_launch,
+                "run_seconds": run_time,
+                "batch_size": len(members),
+                "backend": backend_info,
+                "final_position": final_pos[local, :c.n_particles],
+                "final_velocity": final_vel[local, :c.n_particles],
+                "message": "",
+            }
+            if codes[local] != 0:
+                info["message"] = _status_error(c, int(codes[local]), int(particles[local]),
+                                                float(values[local]),
+                                                int(steps[local]) * c.time_step)
+            infos[k] = info
+        engine.free()
+    bar.update(frames_total, final=True)
+    return infos
+
+
+def _metadata(c: SimulationConfig, info: dict) -> dict:
+    import taichi
+
+    return {
+        "taichi_grains_version": __version__,
+        "taichi_version": ".".join(str(v) for v in taichi.__version__),
+        "backend": info["backend"],
+        "resolved": c.resolved(),
+        "status": info["status"],
+        "message": info["message"],
+        "steps": info["steps"],
+        "counters": info["counters"],
+        "batch_size": info["batch_size"],
+        "setup_seconds": info["setup_seconds"],
+        "first_launch_seconds": info["first_launch_seconds"],
+        "run_seconds": info["run_seconds"],
+    }
+
+
+def simulate_many(configs: Sequence[SimulationConfig], *,
+                  initial_states: Sequence[InitialState | None] | None = None,
+                  progress: bool | None = None, record_dtype=np.float32) -> list[Trajectory]:
+    """Simulate independent systems together (one thread per system, all cores in use).
+
+    Parameters
+    ----------
+    configs : sequence of SimulationConfig
+        The systems; those sharing a geometry share one compiled kernel and one launch.
+    initial_states : sequence of InitialState or None
+        Optional user-given initial states, one per config (None: placed from the seed).
+    progress : bool or None
+        Show a progress bar on stderr (None: when stderr is a terminal).
+    record_dtype : numpy dtype
+        Storage type of the recorded frames (float32 halves memory: 1e-8 m resolution at
+        0.16 m; the final state is kept at engine precision).
+
+    Returns
+    -------
+    list of Trajectory, in the order of ``configs``. If a system fails (NaN, a particle out of
+    the container or too fast), the others still finish and ``SimulationError`` is raised with
+    ``error.trajectory`` (the failed system's frames so far), ``error.system`` and
+    ``error.trajectories`` (all of them).
+    """
+    configs = list(configs)
+    buffers = [None] * len(configs)
+
+    def collect(k, first, pos, vel):
+        if buffers[k] is None:
+            c = configs[k]
+            buffers[k] = (np.empty((c.n_frames, c.n_particles, 2), record_dtype),
+                          np.empty((c.n_frames, c.n_particles, 2), record_dtype))
+        buffers[k][0][first:first + len(pos)] = pos
+        buffers[k][1][first:first + len(vel)] = vel
+
+    infos = stream(configs, collect, initial_states=initial_states, progress=progress,
+                   record_dtype=record_dtype)
+    trajectories = []
+    for c, (pos, vel), info in zip(configs, buffers, infos):
+        f = info["frames"]
+        t = np.arange(f) * c.frame_interval
+        trajectories.append(Trajectory(
+            time=t, position=pos[:f], velocity=vel[:f],
+            container_z=c.amplitude * np.sin(c.angular_frequency * t), config=c,
+            metadata=_metadata(c, info), final_position=info["final_position"],
+            final_velocity=info["final_velocity"]))
+    failed = [k for k, info in enumerate(infos) if info["status"] != 0]
+    if failed:
+        k = failed[0]
+        err = SimulationError(f"system {k}: {infos[k]['message']}", trajectory=trajectories[k],
+                              system=k)
+        err.trajectories = trajectories
+        raise err
+    return trajectories
+
+
+def simulate(config: SimulationConfig | None = None, *, initial_state: InitialState | None = None,
+             progress: bool | None = None, record_dtype=np.float32) -> Trajectory:
+    """Simulate one system and return its ``Trajectory`` (see ``simulate_many``)."""
+    config = SimulationConfig() if config is None else config
+    try:
+        return simulate_many([config], initial_states=[initial_state], progress=progress,
+                             record_dtype=record_dtype)[0]
+    except SimulationError as err:
+        raise SimulationError(str(err).removeprefix("system 0: "), trajectory=err.trajectory,
+                              system=0) from None

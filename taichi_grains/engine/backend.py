@@ -1,0 +1,77 @@
+"""Taichi backend selection: ``init`` once, explicitly or lazily on the first simulation."""
+
+from __future__ import annotations
+
+import os
+
+import taichi as ti
+
+_ARCHES = {"cpu": ti.cpu, "gpu": ti.gpu, "cuda": ti.cuda, "vulkan": ti.vulkan, "metal": ti.metal}
+_current: dict | None = None
+
+
+def _cache_dir() -> str:
+    # The offline-cache key ignores the two CPU threading flags set below, so kernels compiled
+    # with them need a cache directory of their own (PERFORMANCE.md, trap 2).
+    base = os.environ.get("TAICHI_GRAINS_CACHE",
+                          os.path.join(os.path.expanduser("~"), ".cache", "taichi_grains"))
+    return os.path.join(base, "ti_offline_cache_v1")
+
+
+def init(arch: str = "cpu", threads: int | None = None, offline_cache: bool = True,
+         debug: bool = False) -> dict:
+    """Initialise the Taichi backend for taichi_grains.
+
+    Parameters
+    ----------
+    arch : str
+        ``"cpu"`` (default, the reference backend) or a GPU backend (``"cuda"``, ``"gpu"``, ...).
+    threads : int or None
+        CPU threads for ``simulate_many`` (None: all cores). One system always runs on one
+        thread: the sequential collision resolution is serial by design.
+    offline_cache : bool
+        Reuse compiled kernels across processes.
+    debug : bool
+        Taichi debug mode (bounds checks; slow).
+
+    Calling it again with the same arguments does nothing; with different ones it resets
+    Taichi (every engine object allocated before becomes invalid).
+    """
+    global _current
+    if arch not in _ARCHES:
+        raise ValueError(f"init(arch={arch!r}) is invalid: arch must be one of {sorted(_ARCHES)}."
+                         " Use 'cpu' for the reference backend.")
+    if threads is not None and (not isinstance(threads, int) or threads < 1):
+        raise ValueError(f"init(threads={threads!r}) is invalid: threads must be None or an"
+                         " integer >= 1.")
+    wanted = {"arch": arch, "threads": threads, "offline_cache": offline_cache, "debug": debug}
+    if _current == wanted:
+        return dict(_current)
+    if _current is not None:
+        ti.reset()
+    kwargs = dict(
+        arch=_ARCHES[arch],
+        default_fp=ti.f64,
+        default_ip=ti.i32,
+        debug=debug,
+        offline_cache=offline_cache,
+        offline_cache_file_path=_cache_dir(),
+        log_level=ti.WARN,
+        # Without these two flags a parallel loop over fewer than ~512 systems runs on one
+        # thread (PERFORMANCE.md, trap 1).
+        make_cpu_multithreading_loop=False,
+        cpu_block_dim_adaptive=False,
+    )
+    if threads is not None:
+        kwargs["cpu_max_num_threads"] = threads
+    ti.init(**kwargs)
+    _current = wanted
+    return dict(_current)
+
+
+def is_initialized() -> bool:
+    return _current is not None
+
+
+def current() -> dict | None:
+    return None if _current is None else dict(_current)

@@ -1,0 +1,606 @@
+"""``BatchEngine``: B independent systems advanced by one fused Taichi kernel.
+
+One time step of one system (PHYSICS.md §6; paper, Methods):
+
+1. exact ballistic drift under gravity, x wrapped into [0, L_x);
+2. a Verlet pair list (pairs closer than (1 + SKIN) d) built from a cell list binned in the
+   container frame (counting sort, cells >= (1 + SKIN) d, O(N)); rebuilt whenever a particle
+   has moved SKIN d / 2 since the last build, so no contact can be missed;
+3. ``n_sweeps`` Gauss-Seidel sweeps over the listed pairs in list order (cell order at the last
+   build: bottom row first, half stencil), each
+   overlapping and approaching pair gets the binary impulse of PHYSICS.md §2.1,
+
+       v_i' = v_i - (1/2) [(1 + e_n) u_n n + (1 - e_t) g_t],   v_j' = v_j + (same),
+
+   with e_n = e(|u_n|) of the current u_n; then bottom and lid impacts with the velocity
+   relative to the moving wall (§2.2), v' = v - (1 + e_n) u_n n - (1 - e_t) u_t;
+4. checks: NaN, a particle outside the container, a particle moving > 0.25 d per step.
+
+Overlap correction. ``backoff``: a colliding pair (or particle and wall) is moved back along its
+pre-impact relative path to the time of contact tau (exact for a pair: the relative motion is
+linear under uniform gravity, PHYSICS.md §6.2) and forward with the new velocities, i.e.
+r += (v' - v) tau. For e = 1 this is the exact reflection, so no energy is created (a wall clamp
+would lift the particle against gravity). ``push``: no back-off. In both modes any residual
+overlap is removed by moving both partners apart by half the overlap along n (equal masses, so
+the centre of mass and the potential energy are unchanged) and by clamping to the walls.
+
+Rest rule: impacts slower than ``v_rest`` get e = 0 (PHYSICS.md finding 2).
+
+The systems loop is the only parallel loop; everything inside a system is serial (the sequential
+resolution needs it, and 35 KB of state is L1/L2-resident), so the result is bitwise
+reproducible for a given backend whatever the thread count. Many steps and frames run per launch
+(launch overhead ~12 us would exceed a ~16 us step; PERFORMANCE.md trap 1). Grid sizes are
+compile-time constants (a runtime ``%`` becomes a division; trap 4).
+"""
+
+
+import math
+
+import numpy as np
+import taichi as ti
+
+from .laws import restitution
+
+STATUS_OK = 0
+STATUS_NAN = 1
+STATUS_ESCAPED = 2
+STATUS_TOO_FAST = 3
+STATUS_PAIR_OVERFLOW = 4
+STATUS_MESSAGES = {
+    STATUS_NAN: "a particle position or velocity became NaN",
+    STATUS_ESCAPED: "a particle left the container",
+    STATUS_TOO_FAST: "a particle moved more than 0.25 d in one step (collisions could be missed)",
+    STATUS_PAIR_OVERFLOW: "the neighbour-pair list overflowed its capacity",
+}
+# Verlet skin [diameters]: pairs closer than d (1 + SKIN) are listed; the list is rebuilt once
+# any particle has moved SKIN/2 since the last build, so no contact is ever missed.
+SKIN = 0.5
+# Pair-list capacity per particle; half-stencil neighbours within 1.5 d are <= 3 in a packing.
+PAIRS_PER_PARTICLE = 8
+TOO_FAST_FRACTION = 0.25
+
+# Per-system counters, accumulated over the whole run (index into the ``counters`` field).
+COUNTER_NAMES = (
+    "pair_collisions",        # binary impulses applied [-]
+    "wall_collisions",        # wall impulses applied [-]
+    "pair_virial",            # sum of d |J|/m over pair impulses [m^2/s]
+    "pair_energy",            # kinetic energy change per mass from pair impulses [m^2/s^2]
+    "wall_energy",            # kinetic energy change per mass from wall impulses [m^2/s^2]
+    "correction_energy",      # potential energy per mass added by wall clamps [m^2/s^2]
+    "max_overlap",            # largest pair overlap found before correction [m]
+    "overlap_sum",            # sum of pair overlaps found [m]
+    "overlap_count",          # number of overlapping pairs found [-]
+    "max_wall_penetration",   # largest wall penetration found before correction [m]
+    "list_rebuilds",          # neighbour-list builds [-]
+)
+_C = {name: k for k, name in enumerate(COUNTER_NAMES)}
+
+# Per-system parameters (index into the ``params`` field, f64).
+PARAM_NAMES = ("dt", "gravity", "omega", "amplitude", "e_t", "v_rest",
+               "pair_p0", "pair_p1", "pair_p2", "wall_p0", "wall_p1", "wall_p2")
+_P = {name: k for k, name in enumerate(PARAM_NAMES)}
+# Per-system integer parameters.
+IPARAM_NAMES = ("n", "steps_per_frame", "pair_kind", "wall_kind", "n_sweeps", "backoff")
+_I = {name: k for k, name in enumerate(IPARAM_NAMES)}
+
+
+class BatchEngine:
+    """Fields and the fused kernel for ``n_systems`` systems sharing one geometry.
+
+    Geometry (diameter [m], width [m], height [m], periodic_z) and the precision are
+    compile-time constants; everything else (N <= ``max_particles``, dt, driving, laws, e_t,
+    sweeps, correction mode) is per system, so one compiled kernel serves a whole sweep.
+    """
+
+    def __init__(self, n_systems: int, max_particles: int, *, diameter: float, width: float,
+                 height: float, periodic_z: bool, precision: str, chunk_frames: int,
+                 record_dtype=np.float32):
+        self.B = int(n_systems)
+        self.NM = int(max_particles)
+        self.K = int(chunk_frames)
+        self.diameter = float(diameter)
+        self.width = float(width)
+        self.height = float(height)
+        self.periodic_z = bool(periodic_z)
+        cell = diameter * (1.0 + SKIN)
+        self.nx = int(math.floor(width / cell))
+        self.nz = max(1, int(math.floor(height / cell)))
+        if self.nx < 3 or (periodic_z and self.nz < 3):
+            raise ValueError("the container must be at least 3 cells of (1 + SKIN) d in each"
+                             " periodic direction")
+        self.PM = PAIRS_PER_PARTICLE * self.NM
+        self.real = ti.f64 if precision == "f64" else ti.f32
+        self.rec = ti.f32 if np.dtype(record_dtype) == np.float32 else ti.f64
+        self._fb = ti.FieldsBuilder()
+        self._allocate()
+        self._snode_tree = self._fb.finalize()
+        self._build_kernels()
+
+    # ------------------------------------------------------------------ fields
+    def _allocate(self):
+        B, NM, K = self.B, self.NM, self.K
+        NC = self.nx * self.nz
+        fb = self._fb
+
+        def field(dtype, shape):
+            f = ti.field(dtype)
+            fb.dense(ti.ij if len(shape) == 2 else ti.ijk, shape).place(f)
+            return f
+
+        def vector(dtype, n):
+            f = ti.field(dtype)
+            fb.dense(ti.i, n).place(f)
+            return f
+
+        self.x = field(self.real, (B, NM))
+        self.z = field(self.real, (B, NM))
+        self.vx = field(self.real, (B, NM))
+        self.vz = field(self.real, (B, NM))
+        self.x0 = field(self.real, (B, NM))
+        self.z0 = field(self.real, (B, NM))
+        self.pair_p = field(ti.i32, (B, self.PM))
+        self.pair_q = field(ti.i32, (B, self.PM))
+        self.n_pairs = vector(ti.i32, B)
+        self.cell_of = field(ti.i32, (B, NM))
+        self.order = field(ti.i32, (B, NM))
+        self.cell_start = field(ti.i32, (B, NC + 1))
+        self.cell_fill = field(ti.i32, (B, NC))
+        self.params = field(ti.f64, (B, len(PARAM_NAMES)))
+        self.iparams = field(ti.i32, (B, len(IPARAM_NAMES)))
+        self.counters = field(ti.f64, (B, len(COUNTER_NAMES)))
+        self.step_count = vector(ti.i64, B)
+        self.status = vector(ti.i32, B)
+        self.status_particle = vector(ti.i32, B)
+        self.status_value = vector(ti.f64, B)
+        self.frames_left = vector(ti.i32, B)
+        self.frames_done = vector(ti.i32, B)
+        self.fx = field(self.rec, (B, K, NM))
+        self.fz = field(self.rec, (B, K, NM))
+        self.fvx = field(self.rec, (B, K, NM))
+        self.fvz = field(self.rec, (B, K, NM))
+
+    # ------------------------------------------------------------------ kernels
+    def _build_kernels(self):
+        real, rec = self.real, self.rec
+        x, z, vx, vz = self.x, self.z, self.vx, self.vz
+        cell_of, order, cell_start, cell_fill = (self.cell_of, self.order, self.cell_start,
+                                                 self.cell_fill)
+        x0, z0, pair_p, pair_q, n_pairs = self.x0, self.z0, self.pair_p, self.pair_q, self.n_pairs
+        PM = self.PM
+        list_r2 = (self.diameter * (1.0 + SKIN)) ** 2
+        rebuild_r2 = (0.5 * SKIN * self.diameter) ** 2
+        params, iparams, counters = self.params, self.iparams, self.counters
+        step_count, status = self.step_count, self.status
+        status_particle, status_value = self.status_particle, self.status_value
+        frames_left, frames_done = self.frames_left, self.frames_done
+        fx, fz, fvx, fvz = self.fx, self.fz, self.fvx, self.fvz
+
+        d = self.diameter
+        d2 = d * d
+        r = 0.5 * d
+        Lx = self.width
+        Lz = self.height
+        half_Lx = 0.5 * Lx
+        half_Lz = 0.5 * Lz
+        NX, NZ = self.nx, self.nz
+        NC = NX * NZ
+        cell_w = Lx / NX
+        cell_h = Lz / NZ
+        PZ = self.periodic_z
+        B = self.B
+        fast2 = (TOO_FAST_FRACTION * d) ** 2
+        # Slack for the "left the container" check; walls clamp every particle back each step.
+        escape_slack = 0.5 * d
+        P, I, C = _P, _I, _C
+
+        @ti.func
+        def bump(b, k, v):
+            # Plain read-modify-write: `field[...] += v` inside the parallel systems loop would
+            # compile to an atomic (lock-prefixed) update, several times slower.
+            counters[b, k] = counters[b, k] + v
+
+        @ti.func
+        def wrap_x(xv):
+            if xv >= Lx:
+                xv -= Lx
+            elif xv < 0.0:
+                xv += Lx
+            return xv
+
+        @ti.func
+        def wrap_z(zv):
+            if zv >= Lz:
+                zv -= Lz
+            elif zv < 0.0:
+                zv += Lz
+            return zv
+
+        @ti.func
+        def container_z(b, t):
+            return params[b, P["amplitude"]] * ti.sin(params[b, P["omega"]] * t)
+
+        @ti.func
+        def container_v(b, t):
+            w = params[b, P["omega"]]
+            return params[b, P["amplitude"]] * w * ti.cos(w * t)
+
+        @ti.func
+        def build_pairs(b, n, zw):
+            # Counting sort into cells (container frame), then the half-stencil walk:
+            # own cell (later entries) and (i+1, j), (i-1, j+1), (i, j+1), (i+1, j+1).
+            for c in range(NC):
+                cell_fill[b, c] = 0
+            for i in range(n):
+                ci = ti.cast(ti.floor(x[b, i] / cell_w), ti.i32)
+                cj = ti.cast(ti.floor((z[b, i] - zw) / cell_h), ti.i32)
+                ci = ti.min(ti.max(ci, 0), NX - 1)
+                cj = ti.min(ti.max(cj, 0), NZ - 1)
+                c = cj * NX + ci
+                cell_of[b, i] = c
+                cell_fill[b, c] = cell_fill[b, c] + 1
+            running = 0
+            for c in range(NC):
+                count = cell_fill[b, c]
+                cell_start[b, c] = running
+                cell_fill[b, c] = running
+                running += count
+            cell_start[b, NC] = running
+            for i in range(n):
+                c = cell_of[b, i]
+                order[b, cell_fill[b, c]] = i
+                cell_fill[b, c] = cell_fill[b, c] + 1
+                x0[b, i] = x[b, i]
+                z0[b, i] = z[b, i]
+            m = 0
+            for a in range(n):
+                p = order[b, a]
+                c = cell_of[b, p]
+                ci = c % NX
+                cj = c // NX
+                xp = ti.cast(x[b, p], ti.f64)
+                zp = ti.cast(z[b, p], ti.f64)
+                for k in range(5):
+                    lo = a + 1
+                    hi = cell_start[b, c + 1]
+                    if k > 0:
+                        ni = ci + ti.select(k == 2, -1, ti.select(k == 3, 0, 1))
+                        nj = cj + ti.select(k == 1, 0, 1)
+                        if ni >= NX:
+                            ni -= NX
+                        elif ni < 0:
+                            ni += NX
+                        if nj >= NZ:
+                            if ti.static(PZ):
+                                nj -= NZ
+                            else:
+                                nj = -1
+                        lo = 0
+                        hi = 0
+                        if nj >= 0:
+                            lo = cell_start[b, nj * NX + ni]
+                            hi = cell_start[b, nj * NX + ni + 1]
+                    for a3 in range(lo, hi):
+                        q = order[b, a3]
+                        dx = xp - x[b, q]
+                        if dx > half_Lx:
+                            dx -= Lx
+                        elif dx < -half_Lx:
+                            dx += Lx
+                        dz = zp - z[b, q]
+                        if ti.static(PZ):
+                            if dz > half_Lz:
+                                dz -= Lz
+                            elif dz < -half_Lz:
+                                dz += Lz
+                        if dx * dx + dz * dz < list_r2:
+                            if m < PM:
+                                pair_p[b, m] = p
+                                pair_q[b, m] = q
+                            m += 1
+            if m > PM:
+                status[b] = STATUS_PAIR_OVERFLOW
+                status_value[b] = m
+                m = PM
+            n_pairs[b] = m
+            bump(b, C["list_rebuilds"], 1.0)
+
+        @ti.func
+        def collide_pair(b, p, q, dt, e_t, v_rest, kind, a0, a1, a2, backoff):
+            dx = ti.cast(x[b, p] - x[b, q], ti.f64)
+            if dx > half_Lx:
+                dx -= Lx
+            elif dx < -half_Lx:
+                dx += Lx
+            dz = ti.cast(z[b, p] - z[b, q], ti.f64)
+            if ti.static(PZ):
+                if dz > half_Lz:
+                    dz -= Lz
+                elif dz < -half_Lz:
+                    dz += Lz
+            r2 = dx * dx + dz * dz
+            if r2 < d2:
+                dist = ti.sqrt(r2)
+                ov = d - dist
+                counters[b, C["max_overlap"]] = ti.max(counters[b, C["max_overlap"]], ov)
+                bump(b, C["overlap_sum"], ov)
+                bump(b, C["overlap_count"], 1.0)
+                nx_ = 0.0
+                nz_ = 1.0
+                if dist > 0.0:
+                    nx_ = dx / dist
+                    nz_ = dz / dist
+                gx = ti.cast(vx[b, p] - vx[b, q], ti.f64)
+                gz = ti.cast(vz[b, p] - vz[b, q], ti.f64)
+                un = gx * nx_ + gz * nz_
+                if un < 0.0:
+                    vn = -un
+                    e = restitution(kind, a0, a1, a2, vn)
+                    if vn < v_rest:
+                        e = 0.0
+                    gtx = gx - un * nx_
+                    gtz = gz - un * nz_
+                    # Equal masses: mu/m = 1/2 (PHYSICS.md §2.1).
+                    jx = 0.5 * ((1.0 + e) * un * nx_ + (1.0 - e_t) * gtx)
+                    jz = 0.5 * ((1.0 + e) * un * nz_ + (1.0 - e_t) * gtz)
+                    vx[b, p] = ti.cast(vx[b, p] - jx, real)
+                    vz[b, p] = ti.cast(vz[b, p] - jz, real)
+                    vx[b, q] = ti.cast(vx[b, q] + jx, real)
+                    vz[b, q] = ti.cast(vz[b, q] + jz, real)
+                    bump(b, C["pair_collisions"], 1.0)
+                    bump(b, C["pair_virial"], d * 0.5 * (1.0 + e) * vn)
+                    bump(b, C["pair_energy"], -0.25 * (
+                        (1.0 - e * e) * un * un + (1.0 - e_t * e_t) * (gtx * gtx + gtz * gtz)))
+                    if backoff != 0:
+                        # Time since contact along the pre-impact relative path:
+                        # |dr - g tau| = d, with c = |dr|^2 - d^2 < 0 (PHYSICS.md §6.2).
+                        a = gx * gx + gz * gz
+                        bb = dx * gx + dz * gz
+                        tau = (bb + ti.sqrt(ti.max(bb * bb - a * (r2 - d2), 0.0))) / a
+                        tau = ti.min(ti.max(tau, 0.0), dt)
+                        x[b, p] = ti.cast(wrap_x(x[b, p] - jx * tau), real)
+                        z[b, p] = ti.cast(z[b, p] - jz * tau, real)
+                        x[b, q] = ti.cast(wrap_x(x[b, q] + jx * tau), real)
+                        z[b, q] = ti.cast(z[b, q] + jz * tau, real)
+                        dx -= 2.0 * jx * tau
+                        dz -= 2.0 * jz * tau
+                        r2 = dx * dx + dz * dz
+                if r2 < d2:
+                    dist = ti.sqrt(r2)
+                    if dist > 0.0:
+                        nx_ = dx / dist
+                        nz_ = dz / dist
+                    s = 0.5 * (d - dist)
+                    x[b, p] = ti.cast(wrap_x(x[b, p] + s * nx_), real)
+                    z[b, p] = ti.cast(z[b, p] + s * nz_, real)
+                    x[b, q] = ti.cast(wrap_x(x[b, q] - s * nx_), real)
+                    z[b, q] = ti.cast(z[b, q] - s * nz_, real)
+                    if ti.static(PZ):
+                        z[b, p] = ti.cast(wrap_z(z[b, p]), real)
+                        z[b, q] = ti.cast(wrap_z(z[b, q]), real)
+
+        @ti.func
+        def sweep_pairs(b, dt, e_t, v_rest, kind, a0, a1, a2, backoff):
+            for k in range(n_pairs[b]):
+                collide_pair(b, pair_p[b, k], pair_q[b, k], dt, e_t, v_rest, kind, a0, a1, a2,
+                             backoff)
+
+        @ti.func
+        def walls(b, n, zw, vw, dt, e_t, v_rest, g, kind, a0, a1, a2, backoff):
+            z_bottom = zw + r
+            z_lid = zw + Lz - r
+            for i in range(n):
+                zi = ti.cast(z[b, i], ti.f64)
+                vzi = ti.cast(vz[b, i], ti.f64)
+                vxi = ti.cast(vx[b, i], ti.f64)
+                pen = z_bottom - zi
+                sign = 1.0  # wall normal, into the domain
+                z_wall = z_bottom
+                if zi - z_lid > pen:
+                    pen = zi - z_lid
+                    sign = -1.0
+                    z_wall = z_lid
+                if pen > 0.0:
+                    counters[b, C["max_wall_penetration"]] = ti.max(
+                        counters[b, C["max_wall_penetration"]], pen)
+                    un = sign * (vzi - vw)
+                    if un < 0.0:
+                        vn = -un
+                        e = restitution(kind, a0, a1, a2, vn)
+                        if vn < v_rest:
+                            e = 0.0
+                        vz_new = vzi - (1.0 + e) * un * sign
+                        vx_new = e_t * vxi
+                        bump(b, C["wall_collisions"], 1.0)
+                        bump(b, C["wall_energy"], 0.5 * (
+                            vx_new * vx_new + vz_new * vz_new - vxi * vxi - vzi * vzi))
+                        if backoff != 0:
+                            tau = ti.min(pen / vn, dt)
+                            zi += (vz_new - vzi) * tau
+                            x[b, i] = ti.cast(wrap_x(x[b, i] + (vx_new - vxi) * tau), real)
+                        vz[b, i] = ti.cast(vz_new, real)
+                        vx[b, i] = ti.cast(vx_new, real)
+                    if sign * (zi - z_wall) < 0.0:
+                        bump(b, C["correction_energy"], g * (z_wall - zi))
+                        zi = z_wall
+                    z[b, i] = ti.cast(zi, real)
+
+        @ti.func
+        def check(b, n, zw, dt):
+            for i in range(n):
+                xi = ti.cast(x[b, i], ti.f64)
+                zi = ti.cast(z[b, i], ti.f64)
+                vxi = ti.cast(vx[b, i], ti.f64)
+                vzi = ti.cast(vz[b, i], ti.f64)
+                code = STATUS_OK
+                value = 0.0
+                outside = False
+                if ti.static(not PZ):
+                    outside = zi - zw < -escape_slack or zi - zw > Lz + escape_slack
+                if not (xi == xi and zi == zi and vxi == vxi and vzi == vzi):
+                    code = STATUS_NAN
+                elif outside:
+                    code = STATUS_ESCAPED
+                    value = zi - zw
+                elif (vxi * vxi + vzi * vzi) * dt * dt > fast2:
+                    code = STATUS_TOO_FAST
+                    value = ti.sqrt(vxi * vxi + vzi * vzi)
+                if code != STATUS_OK and status[b] == STATUS_OK:
+                    status[b] = code
+                    status_particle[b] = i
+                    status_value[b] = value
+
+        @ti.func
+        def step(b):
+            n = iparams[b, I["n"]]
+            dt = params[b, P["dt"]]
+            g = params[b, P["gravity"]]
+            e_t = params[b, P["e_t"]]
+            v_rest = params[b, P["v_rest"]]
+            backoff = iparams[b, I["backoff"]]
+            drop = 0.5 * g * dt * dt
+            moved2 = 0.0
+            for i in range(n):
+                xi = wrap_x(x[b, i] + vx[b, i] * dt)
+                zi = z[b, i] + vz[b, i] * dt - drop
+                if ti.static(PZ):
+                    zi = wrap_z(zi)
+                x[b, i] = ti.cast(xi, real)
+                z[b, i] = ti.cast(zi, real)
+                vz[b, i] = ti.cast(vz[b, i] - g * dt, real)
+                mx = ti.abs(xi - x0[b, i])
+                mx = ti.min(mx, Lx - mx)
+                mz = ti.abs(zi - z0[b, i])
+                if ti.static(PZ):
+                    mz = ti.min(mz, Lz - mz)
+                moved2 = ti.max(moved2, mx * mx + mz * mz)
+            step_count[b] = step_count[b] + 1
+            t = ti.cast(step_count[b], ti.f64) * dt
+            zw = 0.0
+            vw = 0.0
+            if ti.static(not PZ):
+                zw = container_z(b, t)
+                vw = container_v(b, t)
+            if moved2 > rebuild_r2 or n_pairs[b] < 0:
+                build_pairs(b, n, zw)
+            for _ in range(iparams[b, I["n_sweeps"]]):
+                sweep_pairs(b, dt, e_t, v_rest, iparams[b, I["pair_kind"]],
+                            params[b, P["pair_p0"]], params[b, P["pair_p1"]],
+                            params[b, P["pair_p2"]], backoff)
+                if ti.static(not PZ):
+                    walls(b, n, zw, vw, dt, e_t, v_rest, g, iparams[b, I["wall_kind"]],
+                          params[b, P["wall_p0"]], params[b, P["wall_p1"]],
+                          params[b, P["wall_p2"]], backoff)
+            check(b, n, zw, dt)
+
+        @ti.func
+        def record(b, k):
+            for i in range(iparams[b, I["n"]]):
+                fx[b, k, i] = ti.cast(x[b, i], rec)
+                fz[b, k, i] = ti.cast(z[b, i], rec)
+                fvx[b, k, i] = ti.cast(vx[b, i], rec)
+                fvz[b, k, i] = ti.cast(vz[b, i], rec)
+
+        @ti.kernel
+        def advance(n_frames: ti.i32):
+            # One thread per system, dynamically scheduled (block_dim=1): systems differ in cost.
+            ti.loop_config(block_dim=1)
+            for b in range(B):
+                done = 0
+                todo = ti.min(n_frames, frames_left[b])
+                for k in range(todo):
+                    if status[b] == STATUS_OK:
+                        for _ in range(iparams[b, I["steps_per_frame"]]):
+                            if status[b] == STATUS_OK:
+                                step(b)
+                        if status[b] == STATUS_OK:
+                            record(b, k)
+                            done += 1
+                frames_done[b] = done
+                frames_left[b] = frames_left[b] - done
+
+        @ti.kernel
+        def rebuild_lists():
+            for b in range(B):
+                t = ti.cast(step_count[b], ti.f64) * params[b, P["dt"]]
+                zw = 0.0
+                if ti.static(not PZ):
+                    zw = container_z(b, t)
+                build_pairs(b, iparams[b, I["n"]], zw)
+
+        self._advance = advance
+        self._rebuild_lists = rebuild_lists
+
+    # ------------------------------------------------------------------ host API
+    def load(self, systems: list[dict]):
+        """Set per-system state and parameters from dictionaries (see ``simulate``)."""
+        B, NM = self.B, self.NM
+        pos = np.zeros((B, NM, 2))
+        vel = np.zeros((B, NM, 2))
+        # Unused slots sit far apart so they never matter (they are never visited anyway).
+        params = np.zeros((B, len(PARAM_NAMES)))
+        iparams = np.zeros((B, len(IPARAM_NAMES)), dtype=np.int32)
+        frames = np.zeros(B, dtype=np.int32)
+        for b, s in enumerate(systems):
+            n = s["n"]
+            pos[b, :n] = s["position"]
+            vel[b, :n] = s["velocity"]
+            for name in PARAM_NAMES:
+                params[b, _P[name]] = s[name]
+            for name in IPARAM_NAMES:
+                iparams[b, _I[name]] = s[name]
+            frames[b] = s["frames"]
+        np_real = np.float64 if self.real == ti.f64 else np.float32
+        self.x.from_numpy(pos[:, :, 0].astype(np_real))
+        self.z.from_numpy(pos[:, :, 1].astype(np_real))
+        self.vx.from_numpy(vel[:, :, 0].astype(np_real))
+        self.vz.from_numpy(vel[:, :, 1].astype(np_real))
+        self.params.from_numpy(params)
+        self.iparams.from_numpy(iparams)
+        self.counters.fill(0.0)
+        self.step_count.fill(0)
+        self.status.fill(STATUS_OK)
+        self.status_particle.fill(-1)
+        self.status_value.fill(0.0)
+        self.frames_left.from_numpy(frames)
+        self.frames_done.fill(0)
+        self.n_pairs.fill(-1)  # forces a neighbour-list build on the first step
+
+    def advance(self, n_frames: int) -> np.ndarray:
+        """Advance every system by up to ``n_frames`` frames (<= chunk size); frames done each."""
+        if not 1 <= n_frames <= self.K:
+            raise ValueError(f"n_frames = {n_frames} must be in 1..{self.K}")
+        self._advance(int(n_frames))
+        return self.frames_done.to_numpy()
+
+    def frames(self):
+        """Recorded frame buffers: position (B, K, NM, 2) and velocity (B, K, NM, 2)."""
+        pos = np.stack([self.fx.to_numpy(), self.fz.to_numpy()], axis=-1)
+        vel = np.stack([self.fvx.to_numpy(), self.fvz.to_numpy()], axis=-1)
+        return pos, vel
+
+    def state(self):
+        """Engine state: position (B, NM, 2), velocity (B, NM, 2), float64."""
+        pos = np.stack([self.x.to_numpy(), self.z.to_numpy()], axis=-1).astype(np.float64)
+        vel = np.stack([self.vx.to_numpy(), self.vz.to_numpy()], axis=-1).astype(np.float64)
+        return pos, vel
+
+    def neighbour_pairs(self, b: int) -> np.ndarray:
+        """Rebuild the lists now and return system ``b``'s listed pairs, (P, 2) int."""
+        self._rebuild_lists()
+        m = int(self.n_pairs.to_numpy()[b])
+        return np.column_stack([self.pair_p.to_numpy()[b, :m], self.pair_q.to_numpy()[b, :m]])
+
+    def status_info(self):
+        return (self.status.to_numpy(), self.status_particle.to_numpy(),
+                self.status_value.to_numpy(), self.step_count.to_numpy())
+
+    def counter_values(self) -> list[dict]:
+        c = self.counters.to_numpy()
+        return [{name: float(c[b, k]) for k, name in enumerate(COUNTER_NAMES)}
+                for b in range(self.B)]
+
+    def free(self):
+        """Release the fields (the kernels of this engine become unusable)."""
+        if self._snode_tree is not None:
+            self._snode_tree.destroy()
+            self._snode_tree = None

@@ -1,0 +1,181 @@
+"""Initial states: non-overlapping placement from a seed, and validation of user-given states.
+
+Host side, NumPy only. Positions are in the lab frame at t = 0, where the container bottom is at
+z = 0 (z_c(0) = A sin 0 = 0) and the lid at z = L_z.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from .config import SimulationConfig
+from .errors import ConfigError
+
+# Random sequential addition jams near an area fraction of 0.547 in 2D; stay clear of it.
+RANDOM_PLACEMENT_LIMIT = 0.45
+# Initial gaps, so that no pair or wall starts in contact (in diameters).
+PLACEMENT_GAP = 1e-3
+
+
+@dataclass(frozen=True)
+class InitialState:
+    """User-given initial state, lab frame at t = 0 (bottom at z = 0, lid at z = L_z).
+
+    Parameters
+    ----------
+    position : (N, 2) array
+        Particle centres (x, z) [m].
+    velocity : (N, 2) array or None
+        Velocities [m/s]; None means at rest.
+    """
+
+    position: np.ndarray
+    velocity: np.ndarray | None = None
+
+
+def random_positions(config: SimulationConfig) -> np.ndarray:
+    """Non-overlapping random sequential placement from ``config.seed`` -> (N, 2) [m]."""
+    c = config
+    if c.area_fraction > RANDOM_PLACEMENT_LIMIT:
+        raise ConfigError(
+            f"SimulationConfig.n_particles = {c.n_particles} is invalid for placement='random':"
+            f" it fills an area fraction {c.area_fraction:.3f} of the {c.width:g} m x"
+            f" {c.height:g} m container, and random placement jams near 0.55 (limit"
+            f" {RANDOM_PLACEMENT_LIMIT}). Use placement='lattice', fewer particles, or a larger"
+            " container.")
+    rng = np.random.default_rng(c.seed)
+    d = c.diameter * (1.0 + PLACEMENT_GAP)
+    r = 0.5 * c.diameter
+    lo_z, hi_z = (0.0, c.height) if c.periodic_z else (r * (1 + 2 * PLACEMENT_GAP),
+                                                       c.height - r * (1 + 2 * PLACEMENT_GAP))
+    nx = max(1, int(c.width // d))
+    nz = max(1, int(c.height // d))
+    cell_w, cell_h = c.width / nx, c.height / nz
+    grid: dict[tuple[int, int], list[int]] = {}
+    pos = np.empty((c.n_particles, 2))
+    # Candidates come in blocks from one generator, so the result depends only on the seed.
+    block = rng.random((4096, 2))
+    used = 0
+    for i in range(c.n_particles):
+        for _attempt in range(200_000):
+            if used == len(block):
+                block = rng.random((4096, 2))
+                used = 0
+            px = block[used, 0] * c.width
+            pz = lo_z + block[used, 1] * (hi_z - lo_z)
+            used += 1
+            ci, cj = int(px // cell_w) % nx, min(int(pz // cell_h), nz - 1)
+            ok = True
+            for di in (-1, 0, 1):
+                for dj in (-1, 0, 1):
+                    nj = cj + dj
+                    if c.periodic_z:
+                        nj %= nz
+                    for j in grid.get(((ci + di) % nx, nj), ()):
+                        dx = px - pos[j, 0]
+                        dx -= c.width * round(dx / c.width)
+                        dz = pz - pos[j, 1]
+                        if c.periodic_z:
+                            dz -= c.height * round(dz / c.height)
+                        if dx * dx + dz * dz < d * d:
+                            ok = False
+                            break
+                    if not ok:
+                        break
+                if not ok:
+                    break
+            if ok:
+                pos[i] = (px, pz)
+                grid.setdefault((ci, cj), []).append(i)
+                break
+        else:
+            raise ConfigError(
+                f"SimulationConfig.n_particles = {c.n_particles} did not fit by random placement"
+                f" (placed {i}; area fraction {c.area_fraction:.3f}). Use placement='lattice',"
+                " fewer particles, or a larger container.")
+    return pos
+
+
+def lattice_positions(config: SimulationConfig) -> np.ndarray:
+    """Triangular rows from the bottom, jittered by ``config.seed`` -> (N, 2) [m]."""
+    c = config
+    d = c.diameter
+    gap = PLACEMENT_GAP * d
+    per_row = int(c.width // (d + gap))
+    spacing = c.width / per_row
+    # Rows offset by half a spacing; the close-packed row distance keeps neighbours >= d + gap
+    # apart whatever the jitter (at most half the spare room per row).
+    row_h = (d + gap) * math.sqrt(3.0) / 2.0
+    z0 = 0.5 * d + gap
+    n_rows_fit = int((c.height - 0.5 * d - gap - z0) // row_h) + 1 if c.height > d + 2 * gap else 0
+    n_rows = math.ceil(c.n_particles / per_row)
+    if n_rows > n_rows_fit:
+        raise ConfigError(
+            f"SimulationConfig.n_particles = {c.n_particles} is invalid: at most"
+            f" {per_row * n_rows_fit} particles fit in triangular rows of {per_row} in the"
+            f" {c.width:g} m x {c.height:g} m container. Use fewer particles or a larger"
+            " container.")
+    rng = np.random.default_rng(c.seed)
+    k = np.arange(c.n_particles)
+    row, col = k // per_row, k % per_row
+    jitter = (rng.random(c.n_particles) - 0.5) * 0.5 * (spacing - d - gap)
+    x = (col + 0.5 * (row % 2) + 0.25) * spacing + jitter
+    z = z0 + row * row_h
+    return np.column_stack([np.mod(x, c.width), z])
+
+
+def initial_state(config: SimulationConfig, given: InitialState | None = None):
+    """Positions and velocities at t = 0, (N, 2) each, placed or validated."""
+    if given is None:
+        pos = random_positions(config) if config.placement == "random" else lattice_positions(
+            config)
+        return pos, np.zeros_like(pos)
+    return validate_initial_state(config, given)
+
+
+def validate_initial_state(config: SimulationConfig, given: InitialState):
+    """Check a user-given state: shape, finite, inside the container, no overlapping pair."""
+    c = config
+    n = c.n_particles
+    pos = np.asarray(given.position, dtype=np.float64)
+    vel = np.zeros_like(pos) if given.velocity is None else np.asarray(given.velocity,
+                                                                        dtype=np.float64)
+    for name, arr, unit in (("position", pos, "m"), ("velocity", vel, "m/s")):
+        if arr.shape != (n, 2):
+            raise ConfigError(f"InitialState.{name} has shape {arr.shape}, but it must be"
+                              f" (n_particles, 2) = ({n}, 2) [{unit}].")
+        if not np.all(np.isfinite(arr)):
+            bad = int(np.argwhere(~np.isfinite(arr))[0, 0])
+            raise ConfigError(f"InitialState.{name}[{bad}] = {arr[bad].tolist()} is not finite"
+                              f" [{unit}]: every value must be a finite number.")
+    pos = pos.copy()
+    pos[:, 0] = np.mod(pos[:, 0], c.width)
+    r = c.radius
+    tol = 1e-9 * c.diameter
+    if c.periodic_z:
+        pos[:, 1] = np.mod(pos[:, 1], c.height)
+    else:
+        outside = np.nonzero((pos[:, 1] < r - tol) | (pos[:, 1] > c.height - r + tol))[0]
+        if outside.size:
+            i = int(outside[0])
+            raise ConfigError(
+                f"InitialState.position[{i}] has z = {pos[i, 1]:.6g} m, outside the container:"
+                f" centres must lie in [d/2, L_z - d/2] = [{r:g}, {c.height - r:g}] m at t = 0"
+                " (bottom at z = 0). Move the particle inside.")
+    box = [c.width, c.height if c.periodic_z else 4.0 * c.height]
+    tree = cKDTree(np.column_stack([pos[:, 0], pos[:, 1] + (0 if c.periodic_z else c.height)]),
+                   boxsize=box)
+    pairs = tree.query_pairs(c.diameter - tol, output_type="ndarray")
+    if len(pairs):
+        i, j = (int(v) for v in pairs[0])
+        dist = float(np.hypot(*(pos[i] - pos[j])))
+        raise ConfigError(
+            f"InitialState.position: particles {i} and {j} overlap ({len(pairs)} overlapping"
+            f" pairs in all; e.g. centre distance {dist:.6g} m < d = {c.diameter:g} m). Hard"
+            " spheres must start at least one diameter apart: separate them, or let the library"
+            " place particles (initial_state=None).")
+    return pos, vel
