@@ -23,7 +23,7 @@ from .trajectory import Trajectory
 
 # Frame buffers of one launch stay below this size [bytes].
 CHUNK_BUFFER_BYTES = 96 * 2**20
-MAX_CHUNK_FRAMES = 2000
+MAX_CHUNK_FRAMES = 1024
 
 __all__ = ["init", "simulate", "simulate_many", "stream", "InitialState"]
 
@@ -151,8 +151,9 @@ def stream(configs: Sequence[SimulationConfig], on_chunk: Callable, *,
         item = np.dtype(record_dtype).itemsize
         per_frame = len(members) * n_max * 4 * item
         longest = max(c.n_frames for c in members_cfg) - 1
-        chunk = int(max(1, min(CHUNK_BUFFER_BYTES // per_frame, MAX_CHUNK_FRAMES,
-                               max(longest, 1))))
+        # Chunk lengths come from a few powers of two: each distinct field shape is a compile.
+        chunk = 1 << max(0, (max(longest, 1) - 1).bit_length())
+        chunk = int(max(1, min(chunk, CHUNK_BUFFER_BYTES // per_frame, MAX_CHUNK_FRAMES)))
         t0 = _time.perf_counter()
         engine = BatchEngine(len(members), n_max, diameter=key[0], width=key[1], height=key[2],
                              periodic_z=key[3], precision=key[4], chunk_frames=chunk,

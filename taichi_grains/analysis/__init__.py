@@ -1,0 +1,65 @@
+"""Analysis of recorded trajectories: NumPy/SciPy only, no Taichi.
+
+The paper's observables (Yue, Yan & Huang, sections 3-4; PHYSICS.md §7):
+
+* ``com_height``: c.m. height z_cm(t) [m];
+* ``power_spectrum`` / ``fit_gaussian_peak``: normalised spectrum P(f) and Gaussian peak fits;
+* ``classify_period``: the period-n criterion, sigma(f_d/n) < 2 sigma(f_d) and
+  |centre - f_d/n| <= 1 Hz;
+* ``compartment_com_height``: local c.m. heights in N_c = 50 strips (Figs. 1, 5);
+* ``granular_temperature`` / ``rescaled_temperature``: T_j and T~ = T_bar / v0^2 (Fig. 6);
+* ``steady_state_slice``: skip the transient, max(0.5 s, 35 cycles) by default.
+"""
+
+from .centre_of_mass import com_height, com_height_of
+from .compartments import (
+    N_COMPARTMENTS,
+    compartment_centres,
+    compartment_com_height,
+    compartment_com_height_of,
+    compartment_counts,
+    compartment_index,
+    granular_temperature,
+    mean_temperature,
+    rescaled_temperature,
+    rescaled_temperature_of,
+)
+from .periodicity import (
+    PeakTest,
+    PeriodResult,
+    classify_period,
+    classify_signal,
+    classify_trajectory,
+    local_noise,
+)
+from .spectra import GaussianPeak, fit_gaussian_peak, gaussian, power_spectrum
+from .steady import default_transient, steady_state_of, steady_state_slice, steady_state_start
+
+__all__ = [
+    "N_COMPARTMENTS",
+    "GaussianPeak",
+    "PeakTest",
+    "PeriodResult",
+    "classify_period",
+    "classify_signal",
+    "classify_trajectory",
+    "com_height",
+    "com_height_of",
+    "compartment_centres",
+    "compartment_com_height",
+    "compartment_com_height_of",
+    "compartment_counts",
+    "compartment_index",
+    "default_transient",
+    "fit_gaussian_peak",
+    "gaussian",
+    "granular_temperature",
+    "local_noise",
+    "mean_temperature",
+    "power_spectrum",
+    "rescaled_temperature",
+    "rescaled_temperature_of",
+    "steady_state_of",
+    "steady_state_slice",
+    "steady_state_start",
+]

@@ -1,0 +1,86 @@
+"""Slow, exact reference solvers in NumPy/SciPy for tests and the accuracy report.
+
+Nothing here imports Taichi. Modules:
+
+* :mod:`.single_particle`: one particle in the vibrated container, event by event with root
+  finding (PHYSICS.md §4): :func:`simulate_ball`, :func:`orbit_period` and the closed-form
+  thresholds of the completely inelastic ball.
+* :mod:`.binary`: exact pair and wall collision operators and the in-step contact time
+  (PHYSICS.md §2.1, §2.2, §6.2).
+* :mod:`.kinetic`: 2D hard-disk kinetic theory, Henderson EOS, Enskog frequency, Haff's law
+  (PHYSICS.md §5).
+"""
+
+from .binary import (
+    binary_collision,
+    collision_energy_change,
+    contact_frame,
+    contact_time,
+    container_motion,
+    wall_collision,
+)
+from .kinetic import (
+    area_fraction,
+    contact_value,
+    enskog_frequency,
+    haff_inverse_time,
+    haff_temperature,
+    haff_temperature_collisions,
+    haff_time,
+    henderson_z,
+    number_density_from_fraction,
+    pair_collision_rate,
+    per_component_temperature,
+    sonine_a2,
+    square_box_side,
+    virial_compressibility,
+)
+from .single_particle import (
+    BallResult,
+    OrbitResult,
+    lid_touch_estimate,
+    locked_onset,
+    nonlocked_multiplier,
+    nonlocked_takeoff_phase,
+    open_plate_thresholds,
+    orbit_period,
+    period_doubling_threshold,
+    simulate_ball,
+    takeoff_phase,
+    unlock_threshold,
+)
+
+__all__ = [
+    "BallResult",
+    "OrbitResult",
+    "area_fraction",
+    "binary_collision",
+    "collision_energy_change",
+    "contact_frame",
+    "contact_time",
+    "contact_value",
+    "container_motion",
+    "enskog_frequency",
+    "haff_inverse_time",
+    "haff_temperature",
+    "haff_temperature_collisions",
+    "haff_time",
+    "henderson_z",
+    "lid_touch_estimate",
+    "locked_onset",
+    "nonlocked_multiplier",
+    "nonlocked_takeoff_phase",
+    "number_density_from_fraction",
+    "open_plate_thresholds",
+    "orbit_period",
+    "pair_collision_rate",
+    "per_component_temperature",
+    "period_doubling_threshold",
+    "simulate_ball",
+    "sonine_a2",
+    "square_box_side",
+    "takeoff_phase",
+    "unlock_threshold",
+    "virial_compressibility",
+    "wall_collision",
+]

@@ -1,0 +1,30 @@
+import numpy as np
+import pytest
+
+import taichi_grains as tg
+
+D = 0.8e-3  # paper diameter [m]
+
+
+@pytest.fixture(scope="session", autouse=True)
+def cpu_backend():
+    """Initialise the CPU reference backend once for the whole session (tests run on CPU)."""
+    yield
+
+
+def gas_config(**changes):
+    """A gravity-free still box of 20 d x 14 d: the geometry most engine tests share (one compile)."""
+    base = dict(n_particles=2, width=20 * D, height=14 * D, gamma=0.0, gravity=0.0,
+                frequency=70.0, frames_per_cycle=1000, duration=2e-3,
+                restitution=tg.ConstantRestitution(1.0), rest_velocity=0.0)
+    base.update(changes)
+    return tg.SimulationConfig(**base)
+
+
+def periodic_distances(pos, width, height=None):
+    """All pair distances with the x (and optionally z) minimum image -> (N, N)."""
+    d = pos[:, None, :] - pos[None, :, :]
+    d[..., 0] -= width * np.round(d[..., 0] / width)
+    if height is not None:
+        d[..., 1] -= height * np.round(d[..., 1] / height)
+    return np.hypot(d[..., 0], d[..., 1])

@@ -1,0 +1,230 @@
+"""Render: image sizes, pixel colours, embedded provenance, videos and GSD export."""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+
+import imageio.v2 as imageio
+import imageio.v3 as iio
+import numpy as np
+import pytest
+
+import taichi_grains as tg
+from taichi_grains import analysis as an
+from taichi_grains import render as rd
+from taichi_grains.render import video as video_module
+
+RED = (255, 0, 0)
+
+
+@pytest.fixture(scope="module")
+def traj():
+    config = tg.SimulationConfig(n_particles=60, duration=0.02, gamma=30.0)
+    t = np.arange(config.n_frames) * config.frame_interval
+    zc = config.amplitude * np.sin(config.angular_frequency * t)
+    rng = np.random.default_rng(0)
+    position = np.empty((t.shape[0], config.n_particles, 2))
+    position[..., 0] = rng.uniform(0, config.width, (t.shape[0], config.n_particles))
+    position[..., 1] = zc[:, None] + rng.uniform(config.radius, 6 * config.diameter,
+                                                 (t.shape[0], config.n_particles))
+    velocity = rng.normal(0, 0.1, position.shape)
+    return tg.Trajectory(t, position, velocity, zc, config, {"backend": "synthetic"})
+
+
+def _rgb(path):
+    image = imageio.imread(path)
+    return np.asarray(image)[..., :3]
+
+
+def test_snapshot_has_the_requested_size_and_embeds_the_config(traj, tmp_path):
+    path = rd.render_snapshot(traj, 3, tmp_path / "snap.png", figsize=(6.0, 2.0), dpi=100)
+    assert str(path) == str(tmp_path / "snap.png")
+    assert _rgb(path).shape == (200, 600, 3)
+    meta = rd.read_png_metadata(path)
+    config = tg.SimulationConfig.from_dict(meta["configs"][0]["config"])
+    assert config == traj.config
+    assert meta["configs"][0]["run"] == {"backend": "synthetic"}
+    assert meta["figure"]["kind"] == "snapshot" and meta["figure"]["frames"] == [3]
+    sidecar = tmp_path / "snap.json"
+    assert sidecar.exists()
+    assert json.loads(sidecar.read_text()) == meta
+
+
+def _one_big_particle(x=6e-3, z=2.5e-3):
+    config = tg.SimulationConfig(n_particles=1, diameter=4e-3, width=16e-3, height=5e-3,
+                                 gamma=0.0)
+    return config, np.array([[x, z]])
+
+
+def test_a_particle_pixel_has_the_particle_colour(tmp_path):
+    config, position = _one_big_particle()
+    fig = rd.new_figure(figsize=(6.0, 3.0), dpi=100, layout=None)
+    ax = fig.add_axes([0.1, 0.15, 0.85, 0.75])
+    rd.draw_snapshot(ax, position, 0.0, config.width, config.height, config.diameter,
+                     n_compartments=None, particle_color="red")
+    fig.canvas.draw()
+    path = rd.save_figure(fig, tmp_path / "one.png", config)
+    image = _rgb(path)
+    height_px = image.shape[0]
+
+    def pixel(x_m, z_m):
+        px, py = ax.transData.transform((x_m * 1e3, z_m * 1e3))
+        return image[int(height_px - py), int(px)]
+
+    np.testing.assert_array_equal(pixel(6e-3, 2.5e-3), RED)
+    np.testing.assert_array_equal(pixel(6e-3 + 1.5e-3, 2.5e-3), RED)  # inside r = 2 mm
+    np.testing.assert_array_equal(pixel(6e-3 + 2.6e-3, 2.5e-3), (255, 255, 255))  # outside
+    np.testing.assert_array_equal(pixel(13e-3, 2.5e-3), (255, 255, 255))
+
+
+def test_render_snapshot_draws_disks_to_scale(tmp_path):
+    config, position = _one_big_particle()
+    path = rd.render_snapshot(position, 0, tmp_path / "big.png", config=config,
+                              particle_color="red", n_compartments=None,
+                              figsize=(6.0, 3.0), dpi=100)
+    image = _rgb(path)
+    red = np.all(image == RED, axis=-1)
+    rows, cols = np.nonzero(red)
+    # a disk: as tall as it is wide, and filling pi/4 of its bounding box
+    h, w = np.ptp(rows) + 1, np.ptp(cols) + 1
+    assert abs(h - w) <= 2 and h > 20
+    assert red.sum() == pytest.approx(math.pi / 4 * h * w, rel=0.08)
+
+
+def test_periodic_images_of_a_particle_on_the_edge(tmp_path):
+    config, position = _one_big_particle(x=0.5e-3)
+    image = _rgb(rd.render_snapshot(position, 0, tmp_path / "edge.png", config=config,
+                                    particle_color="red", n_compartments=None,
+                                    figsize=(6.0, 3.0), dpi=100))
+    cols = np.nonzero(np.all(image == RED, axis=-1))[1]
+    # the disk is cut by x = 0 and reappears near x = L_x
+    assert np.ptp(cols) > 0.6 * image.shape[1] * 0.5
+
+
+def test_snapshot_stack_spectra_time_space_and_temperature(traj, tmp_path):
+    dry = tg.Trajectory(traj.time, traj.position, traj.velocity, traj.container_z,
+                        traj.config.replace(restitution=tg.DryRestitution()))
+    out = rd.render_snapshots_stack([dry, traj], -1, tmp_path / "stack.png",
+                                    figsize=(10.0, 3.0), dpi=80)
+    assert _rgb(out).shape == (240, 800, 3)
+    meta = rd.read_png_metadata(out)
+    assert [c["label"] for c in meta["configs"]] == ["dry", "wet"]
+    restitutions = [c["config"]["restitution"] for c in meta["configs"]]
+    assert restitutions[0] != restitutions[1]
+
+    t = np.arange(2000) / 3500.0
+    z = np.sin(2 * np.pi * 70 * t) + 0.1 * np.sin(2 * np.pi * 70 / 3 * t)
+    spectra = [an.power_spectrum(z, 3500.0), an.power_spectrum(z + 0.05 * np.cos(t), 3500.0)]
+    out = rd.render_spectra(spectra, tmp_path / "spectra.png", 70.0, ["Γ = 28", "Γ = 30"],
+                            half_window=5.0, figsize=(6.0, 4.0), dpi=50, sources=[traj, traj])
+    assert _rgb(out).shape == (200, 300, 3)
+    assert rd.read_png_metadata(out)["figure"]["inset"]["n"] == 3
+    long = tg.Trajectory(np.arange(700) / 3500.0, np.zeros((700, 2, 2)) + z[:700, None, None],
+                         np.zeros((700, 2, 2)), np.zeros(700), traj.config)
+    out = rd.render_spectra_of([long], tmp_path / "spectra_traj.png", transient=0.0, dpi=40)
+    assert rd.read_png_metadata(out)["configs"][0]["label"] == "Γ = 30"
+
+    heights = an.compartment_com_height_of(traj)
+    out = rd.render_time_space_of([traj, dry], tmp_path / "ts.png", zoom=(0.005, 0.01),
+                                  figsize=(8.0, 5.0), dpi=50)
+    assert _rgb(out).shape == (250, 400, 3)
+    out = rd.render_time_space([heights], traj.time, tmp_path / "ts_arrays.png", ["wet"],
+                               drive_frequency=70.0, width=traj.config.width, dpi=40)
+    assert (tmp_path / "ts_arrays.json").exists()
+
+    series = [an.rescaled_temperature_of(traj), an.rescaled_temperature_of(dry)]
+    out = rd.render_temperature(traj.time, series, tmp_path / "temp.png", ("dry", "wet"),
+                                figsize=(5.0, 3.0), dpi=60)
+    assert _rgb(out).shape == (180, 300, 3)
+    means = rd.read_png_metadata(out)["figure"]["means"]
+    assert means["dry"]["mean"] == pytest.approx(np.nanmean(series[0]))
+    out = rd.render_temperature_of([dry, traj], tmp_path / "temp_traj.png", transient=0.0,
+                                   dpi=40)
+    assert rd.read_png_metadata(out)["configs"][1]["label"] == "wet"
+
+
+def test_rasteriser_fills_pi_r_squared_and_wraps_in_x():
+    raster = rd.DiskRasterizer(width=0.016, height=0.005, diameter=0.002, width_px=320)
+    assert raster.width_px == 320 and raster.height_px % 16 == 0
+    r = raster.radius_px  # 20 px
+    image = raster(np.array([[0.008, 0.0025]]))
+    blue = np.all(image == rd.video.PARTICLE_RGB, axis=-1)
+    assert blue.sum() == pytest.approx(math.pi * r**2, rel=0.02)
+    col, row = raster.to_pixel(0.008, 0.0025)
+    assert blue[int(row), int(col)]
+    edge = np.all(raster(np.array([[0.0, 0.0025]])) == rd.video.PARTICLE_RGB, axis=-1)
+    assert edge[:, :5].any() and edge[:, -5:].any()
+    assert edge.sum() == pytest.approx(math.pi * r**2, rel=0.02)
+    # walls: dark rows just below the bottom and just above the lid
+    walls = np.all(image == rd.video.WALL_RGB, axis=-1).all(axis=1)
+    assert walls.sum() == 4
+
+
+def test_video_has_the_right_number_of_frames(traj, tmp_path):
+    path = rd.render_video(traj, tmp_path / "run.mp4", fps=10, every=7, width_px=320)
+    assert path.endswith("run.mp4")
+    n_expected = len(range(0, traj.n_frames, 7))
+    assert n_expected == 11
+    reader = imageio.get_reader(path)
+    try:
+        assert reader.count_frames() == n_expected
+        assert reader.get_data(0).shape[1] == 320
+    finally:
+        reader.close()
+    assert (tmp_path / "run.mp4").stat().st_size > 0
+    assert json.loads((tmp_path / "run.json").read_text())["figure"]["n_video_frames"] == 11
+
+
+def test_gif_video_and_fallback(traj, tmp_path, monkeypatch):
+    path = rd.render_video(traj.position[:10], tmp_path / "clip.gif", config=traj.config,
+                           container_z=traj.container_z[:10], width_px=160)
+    frames = iio.imread(path, index=None)
+    assert frames.shape[0] == 10
+
+    def broken(*args, **kwargs):
+        raise OSError("no ffmpeg here")
+
+    monkeypatch.setattr(video_module, "_write_mp4", broken)
+    with pytest.warns(RuntimeWarning, match="ffmpeg failed"):
+        path = rd.render_video(traj, tmp_path / "fallback.mp4", stop=10, width_px=160)
+    assert path.endswith("fallback.gif")
+    assert iio.imread(path, index=None).shape[0] == 10
+    assert not (tmp_path / "fallback.mp4").exists()
+
+
+def test_gsd_export_round_trips(traj, tmp_path):
+    gsd_hoomd = pytest.importorskip("gsd.hoomd")
+    path = rd.export_gsd(traj, tmp_path / "run.gsd")
+    c = traj.config
+    with gsd_hoomd.open(path, mode="r") as handle:
+        assert len(handle) == traj.n_frames
+        for k in (0, traj.n_frames - 1):
+            frame = handle[k]
+            assert frame.configuration.dimensions == 2
+            np.testing.assert_allclose(frame.configuration.box, [c.width, c.height, 0, 0, 0, 0],
+                                       rtol=1e-6)
+            assert frame.particles.N == c.n_particles and frame.particles.types == ["A"]
+            zc = frame.log["taichi_grains/container_z"][0]
+            assert zc == pytest.approx(traj.container_z[k], rel=1e-12, abs=1e-15)
+            pos = frame.particles.position.astype(np.float64)
+            # float32 storage: 1e-7 relative of ~0.1 m
+            np.testing.assert_allclose(pos[:, 0] + c.width / 2, traj.position[k, :, 0],
+                                       atol=2e-8)
+            np.testing.assert_allclose(pos[:, 1] + c.height / 2 + zc, traj.position[k, :, 1],
+                                       atol=2e-8)
+            np.testing.assert_allclose(pos[:, 2], 0.0)
+            np.testing.assert_allclose(frame.particles.velocity[:, :2], traj.velocity[k],
+                                       rtol=1e-6, atol=1e-9)
+            np.testing.assert_allclose(frame.particles.diameter, c.diameter, rtol=1e-6)
+        blob = handle[0].log["taichi_grains/config_json"].tobytes().decode()
+        assert tg.SimulationConfig.from_dict(json.loads(blob)["configs"][0]["config"]) == c
+    assert (tmp_path / "run.json").exists()
+
+
+def test_gsd_missing_gives_an_install_hint(traj, tmp_path, monkeypatch):
+    monkeypatch.setitem(sys.modules, "gsd", None)
+    monkeypatch.setitem(sys.modules, "gsd.hoomd", None)
+    with pytest.raises(ImportError, match=r"pip install taichi_grains\[gsd\]"):
+        rd.export_gsd(traj, tmp_path / "x.gsd")
