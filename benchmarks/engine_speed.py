@@ -1,0 +1,149 @@
+"""Engine speed on the paper scene (N = 700, f = 70 Hz, Gamma = 30), dry and wet.
+
+Prints, per law: microseconds per step on one core, wall seconds per simulated second, and the
+cost of a whole 7 s paper run at the default dt; then the ``simulate_many`` throughput of
+B systems on 1 and on 2 threads (separate processes: Taichi fixes the thread count at init).
+
+Method: a state is warmed up for 0.3 s (the layer is fluidised), the kernel is compiled by one
+launch, then ``repeats`` launches of ``frames`` frames each are timed with a wall clock; the
+median is reported (the machines are shared and noisy). Compile time is reported separately.
+
+    python benchmarks/engine_speed.py            # full report (~2 min)
+    python benchmarks/engine_speed.py --quick    # smaller, ~30 s
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import subprocess
+import sys
+import time
+
+import numpy as np
+
+
+def paper_config(law: str, **changes):
+    import taichi_grains as tg
+
+    laws = {"dry": tg.DryRestitution(), "wet": tg.WetRestitution()}
+    return tg.SimulationConfig(restitution=laws[law], **changes)
+
+
+def warmed_state(config, warm: float):
+    import taichi_grains as tg
+
+    traj = tg.simulate(config.replace(duration=warm))
+    return traj.final_position, traj.final_velocity
+
+
+def time_engine(configs, states, frames: int, repeats: int):
+    """Median wall seconds per launch of ``frames`` frames for a batch; compile time."""
+    from taichi_grains import driver
+    from taichi_grains.engine import BatchEngine
+
+    c = configs[0]
+    eng = BatchEngine(len(configs), c.n_particles, diameter=c.diameter, width=c.width,
+                      height=c.height, periodic_z=False, precision=c.precision,
+                      chunk_frames=frames)
+    systems = []
+    for cfg, (p, v) in zip(configs, states):
+        s = driver._system_parameters(cfg, p, v)
+        s["frames"] = frames * (repeats + 1)
+        systems.append(s)
+    eng.load(systems)
+    t0 = time.perf_counter()
+    eng.advance(frames)
+    compile_and_first = time.perf_counter() - t0
+    walls = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        eng.advance(frames)
+        walls.append(time.perf_counter() - t0)
+    status = eng.status.to_numpy()
+    eng.free()
+    if np.any(status != 0):
+        raise RuntimeError(f"benchmark systems failed with status {status}")
+    return statistics.median(walls), walls, compile_and_first
+
+
+def single(args):
+    import taichi_grains as tg
+
+    tg.init(threads=1)
+    rows = []
+    for law in ("dry", "wet"):
+        c = paper_config(law)
+        state = warmed_state(c, args.warm)
+        med, walls, first = time_engine([c], [state], args.frames, args.repeats)
+        steps = args.frames * c.steps_per_frame
+        us = med / steps * 1e6
+        rows.append({
+            "law": law, "dt": c.time_step, "us_per_step": us,
+            "us_per_step_min": min(walls) / steps * 1e6,
+            "us_per_step_max": max(walls) / steps * 1e6,
+            "wall_s_per_sim_s": us * 1e-6 / c.time_step,
+            "paper_run_7s_wall_s": us * 1e-6 * 7.0 / c.time_step,
+            "first_launch_s": first,
+        })
+    return rows
+
+
+def batch(args):
+    import taichi_grains as tg
+
+    tg.init(threads=args.threads)
+    gammas = np.linspace(20.0, 35.0, args.batch)
+    configs = [paper_config(args.law, gamma=float(g), seed=k) for k, g in enumerate(gammas)]
+    states = [warmed_state(c, args.warm) for c in configs]
+    med, walls, first = time_engine(configs, states, args.frames, args.repeats)
+    system_steps = sum(args.frames * c.steps_per_frame for c in configs)
+    return {"threads": args.threads, "batch": args.batch, "law": args.law,
+            "system_steps_per_s": system_steps / med,
+            "us_per_system_step": med / system_steps * 1e6}
+
+
+def main():
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--quick", action="store_true")
+    p.add_argument("--frames", type=int, default=None, help="frames per timed launch")
+    p.add_argument("--repeats", type=int, default=None)
+    p.add_argument("--warm", type=float, default=0.3, help="warm-up before timing [s]")
+    p.add_argument("--batch", type=int, default=8, help="systems for simulate_many")
+    p.add_argument("--threads", type=int, default=None, help=argparse.SUPPRESS)
+    p.add_argument("--law", default="dry", help=argparse.SUPPRESS)
+    p.add_argument("--json", action="store_true", help=argparse.SUPPRESS)
+    args = p.parse_args()
+    args.frames = args.frames or (35 if args.quick else 175)
+    args.repeats = args.repeats or (3 if args.quick else 5)
+    if args.threads is not None:  # child process of the batch measurement
+        print(json.dumps(batch(args)))
+        return
+    rows = single(args)
+    print("one system, one core (N = 700, f = 70 Hz, Gamma = 30; median of"
+          f" {args.repeats} launches of {args.frames} frames)")
+    print(f"{'law':4} {'dt [s]':>10} {'us/step':>8} {'(min-max)':>14} {'wall s/sim s':>13}"
+          f" {'7 s run [s]':>12} {'compile+1st [s]':>16}")
+    for r in rows:
+        print(f"{r['law']:4} {r['dt']:10.3e} {r['us_per_step']:8.2f}"
+              f" {r['us_per_step_min']:6.2f}-{r['us_per_step_max']:<6.2f}"
+              f" {r['wall_s_per_sim_s']:13.2f} {r['paper_run_7s_wall_s']:12.1f}"
+              f" {r['first_launch_s']:16.2f}")
+    results = {}
+    for threads in (1, 2):
+        cmd = [sys.executable, __file__, "--threads", str(threads), "--batch", str(args.batch),
+               "--frames", str(args.frames), "--repeats", str(args.repeats),
+               "--warm", str(args.warm)]
+        out = subprocess.run(cmd, capture_output=True, text=True, check=True).stdout
+        results[threads] = json.loads(out.strip().splitlines()[-1])
+    speedup = results[2]["system_steps_per_s"] / results[1]["system_steps_per_s"]
+    print(f"\nsimulate_many, B = {args.batch} dry systems (Gamma 20..35):")
+    for threads, r in results.items():
+        print(f"  {threads} thread(s): {r['system_steps_per_s'] / 1e3:8.1f} k system-steps/s"
+              f"  ({r['us_per_system_step']:.2f} us per system-step)")
+    print(f"  speed-up 2 threads / 1 thread: {speedup:.2f}x")
+
+
+if __name__ == "__main__":
+    main()
