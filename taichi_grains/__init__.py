@@ -8,6 +8,7 @@ from .config import SimulationConfig
 from .errors import ConfigError, SimulationError
 from .laws import ConstantRestitution, DryRestitution, WetRestitution
 from .placement import InitialState
+from .sweep import SweepResult, sweep
 from .trajectory import Trajectory
 
 __version__ = "0.1.0"
@@ -25,6 +26,8 @@ __all__ = [
     "simulate",
     "simulate_many",
     "stream",
+    "sweep",
+    "SweepResult",
     "__version__",
 ]
 

@@ -201,8 +201,8 @@ class SimulationConfig:
         if not isinstance(self.periodic_z, bool):
             _fail("periodic_z", self.periodic_z, "", "it must be True or False", "")
         if self.gravity == 0 and self.gamma != 0:
-            _fail("gamma", self.gamma, "", "Gamma = 4 pi^2 f^2 A / g is defined relative to gravity,"
-                  " so gravity = 0 needs gamma = 0", "Set gamma=0.0 or a gravity > 0.")
+            _fail("gamma", self.gamma, "", "Gamma = 4 pi^2 f^2 A / g is defined relative to"
+                  " gravity, so gravity = 0 needs gamma = 0", "Set gamma=0.0 or a gravity > 0.")
         if self.periodic_z and (self.gamma != 0 or self.gravity != 0):
             _fail("periodic_z", True, "", "a z-periodic box has no walls, so it needs gamma = 0"
                   f" and gravity = 0 (got gamma = {self.gamma}, gravity = {self.gravity})",

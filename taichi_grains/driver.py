@@ -95,7 +95,7 @@ class _Progress:
 
 def _status_error(c: SimulationConfig, code: int, particle: int, value: float, t: float) -> str:
     from .engine import STATUS_MESSAGES
-    from .engine.batch import STATUS_TOO_FAST, STATUS_ESCAPED
+    from .engine.batch import STATUS_ESCAPED, STATUS_TOO_FAST
 
     msg = f"simulation stopped at t = {t:.6g} s: {STATUS_MESSAGES[code]} (particle {particle}"
     if code == STATUS_TOO_FAST:
@@ -160,7 +160,7 @@ def stream(configs: Sequence[SimulationConfig], on_chunk: Callable, *,
                              record_dtype=record_dtype)
         engine.load([_system_parameters(c, p, v) for c, (p, v) in zip(members_cfg, states)])
         setup = _time.perf_counter() - t0
-        for local, (k, (p, v)) in enumerate(zip(members, states)):
+        for k, (p, v) in zip(members, states):
             on_chunk(k, 0, p[None].astype(record_dtype), v[None].astype(record_dtype))
             frames_total += 1
         next_frame = [1] * len(members)

@@ -188,7 +188,8 @@ def law_from_dict(data: dict) -> RestitutionLaw:
     data = dict(data)
     kind = data.pop("type")
     if kind not in LAW_CLASSES:
-        raise ConfigError(f"restitution type {kind!r} is unknown: use one of {sorted(LAW_CLASSES)}.")
+        raise ConfigError(f"restitution type {kind!r} is unknown: use one of"
+                          f" {sorted(LAW_CLASSES)}.")
     return LAW_CLASSES[kind](**data)
 
 

@@ -13,7 +13,7 @@ def cpu_backend():
 
 
 def gas_config(**changes):
-    """A gravity-free still box of 20 d x 14 d: the geometry most engine tests share (one compile)."""
+    """A gravity-free still box of 20 d x 14 d, shared by most engine tests (one compile)."""
     base = dict(n_particles=2, width=20 * D, height=14 * D, gamma=0.0, gravity=0.0,
                 frequency=70.0, frames_per_cycle=1000, duration=2e-3,
                 restitution=tg.ConstantRestitution(1.0), rest_velocity=0.0)

@@ -3,11 +3,11 @@
 One time step of one system (PHYSICS.md §6; paper, Methods):
 
 1. exact ballistic drift under gravity, x wrapped into [0, L_x);
-2. a Verlet pair list (pairs closer than (1 + SKIN) d) built from a cell list binned in the
-   container frame (counting sort, cells >= (1 + SKIN) d, O(N)); rebuilt whenever a particle
-   has moved SKIN d / 2 since the last build, so no contact can be missed;
-3. ``n_sweeps`` Gauss-Seidel sweeps over the listed pairs in list order (cell order at the last
-   build: bottom row first, half stencil), each
+2. a Verlet pair list (pairs closer than (1 + SKIN) d) built by sweep and prune along x
+   (particles kept sorted by x, O(N) per build) and ordered bottom row first (rows of
+   (1 + SKIN) d in the container frame, then x); rebuilt once the two largest displacements
+   relative to the mean since the last build add up to SKIN d, so no contact can be missed;
+3. ``n_sweeps`` Gauss-Seidel sweeps over the listed pairs in list order, each
    overlapping and approaching pair gets the binary impulse of PHYSICS.md §2.1,
 
        v_i' = v_i - (1/2) [(1 + e_n) u_n n + (1 - e_t) g_t],   v_j' = v_j + (same),
@@ -29,8 +29,8 @@ Rest rule: impacts slower than ``v_rest`` get e = 0 (PHYSICS.md finding 2).
 The systems loop is the only parallel loop; everything inside a system is serial (the sequential
 resolution needs it, and 35 KB of state is L1/L2-resident), so the result is bitwise
 reproducible for a given backend whatever the thread count. Many steps and frames run per launch
-(launch overhead ~12 us would exceed a ~16 us step; PERFORMANCE.md trap 1). Grid sizes are
-compile-time constants (a runtime ``%`` becomes a division; trap 4).
+(launch overhead ~12 us would exceed a ~16 us step; PERFORMANCE.md trap 1). Geometry sizes are
+compile-time constants (trap 4).
 """
 
 
@@ -53,7 +53,7 @@ STATUS_MESSAGES = {
     STATUS_PAIR_OVERFLOW: "the neighbour-pair list overflowed its capacity",
 }
 # Verlet skin [diameters]: pairs closer than d (1 + SKIN) are listed; the list is rebuilt once
-# any particle has moved SKIN/2 since the last build, so no contact is ever missed.
+# the two largest displacements since the last build add up to SKIN d, so no contact is missed.
 SKIN = 0.5
 # Pair-list capacity per particle; half-stencil neighbours within 1.5 d are <= 3 in a packing.
 PAIRS_PER_PARTICLE = 8
@@ -102,12 +102,11 @@ class BatchEngine:
         self.width = float(width)
         self.height = float(height)
         self.periodic_z = bool(periodic_z)
-        cell = diameter * (1.0 + SKIN)
-        self.nx = int(math.floor(width / cell))
-        self.nz = max(1, int(math.floor(height / cell)))
-        if self.nx < 3 or (periodic_z and self.nz < 3):
-            raise ValueError("the container must be at least 3 cells of (1 + SKIN) d in each"
-                             " periodic direction")
+        reach = diameter * (1.0 + SKIN)
+        if width < 2 * reach or (periodic_z and height < 2 * reach):
+            raise ValueError("each periodic direction must be at least 2 (1 + SKIN) d long")
+        # Rows of height (1 + SKIN) d order the pair list bottom row first.
+        self.n_rows = max(1, int(math.floor(height / reach)))
         self.PM = PAIRS_PER_PARTICLE * self.NM
         self.real = ti.f64 if precision == "f64" else ti.f32
         self.rec = ti.f32 if np.dtype(record_dtype) == np.float32 else ti.f64
@@ -119,7 +118,6 @@ class BatchEngine:
     # ------------------------------------------------------------------ fields
     def _allocate(self):
         B, NM, K = self.B, self.NM, self.K
-        NC = self.nx * self.nz
         fb = self._fb
 
         def field(dtype, shape):
@@ -141,10 +139,11 @@ class BatchEngine:
         self.pair_p = field(ti.i32, (B, self.PM))
         self.pair_q = field(ti.i32, (B, self.PM))
         self.n_pairs = vector(ti.i32, B)
-        self.cell_of = field(ti.i32, (B, NM))
-        self.order = field(ti.i32, (B, NM))
-        self.cell_start = field(ti.i32, (B, NC + 1))
-        self.cell_fill = field(ti.i32, (B, NC))
+        self.x_order = field(ti.i32, (B, NM))
+        self.row_start = field(ti.i32, (B, self.n_rows + 1))
+        self.scratch_p = field(ti.i32, (B, self.PM))
+        self.scratch_q = field(ti.i32, (B, self.PM))
+        self.scratch_row = field(ti.i32, (B, self.PM))
         self.params = field(ti.f64, (B, len(PARAM_NAMES)))
         self.iparams = field(ti.i32, (B, len(IPARAM_NAMES)))
         self.counters = field(ti.f64, (B, len(COUNTER_NAMES)))
@@ -163,12 +162,12 @@ class BatchEngine:
     def _build_kernels(self):
         real, rec = self.real, self.rec
         x, z, vx, vz = self.x, self.z, self.vx, self.vz
-        cell_of, order, cell_start, cell_fill = (self.cell_of, self.order, self.cell_start,
-                                                 self.cell_fill)
+        x_order, row_start = self.x_order, self.row_start
+        scratch_p, scratch_q, scratch_row = self.scratch_p, self.scratch_q, self.scratch_row
         x0, z0, pair_p, pair_q, n_pairs = self.x0, self.z0, self.pair_p, self.pair_q, self.n_pairs
         PM = self.PM
         list_r2 = (self.diameter * (1.0 + SKIN)) ** 2
-        rebuild_r2 = (0.5 * SKIN * self.diameter) ** 2
+        skin_length = SKIN * self.diameter
         params, iparams, counters = self.params, self.iparams, self.counters
         step_count, status = self.step_count, self.status
         status_particle, status_value = self.status_particle, self.status_value
@@ -182,16 +181,15 @@ class BatchEngine:
         Lz = self.height
         half_Lx = 0.5 * Lx
         half_Lz = 0.5 * Lz
-        NX, NZ = self.nx, self.nz
-        NC = NX * NZ
-        cell_w = Lx / NX
-        cell_h = Lz / NZ
+        NR = self.n_rows
+        row_h = Lz / NR
+        reach = d * (1.0 + SKIN)
         PZ = self.periodic_z
         B = self.B
         fast2 = (TOO_FAST_FRACTION * d) ** 2
         # Slack for the "left the container" check; walls clamp every particle back each step.
         escape_slack = 0.5 * d
-        P, I, C = _P, _I, _C
+        P, IP, C = _P, _I, _C
 
         @ti.func
         def bump(b, k, v):
@@ -206,6 +204,23 @@ class BatchEngine:
             elif xv < 0.0:
                 xv += Lx
             return xv
+
+        @ti.func
+        def min_image_x(dx):
+            if dx > half_Lx:
+                dx -= Lx
+            elif dx < -half_Lx:
+                dx += Lx
+            return dx
+
+        @ti.func
+        def min_image_z(dz):
+            if ti.static(PZ):
+                if dz > half_Lz:
+                    dz -= Lz
+                elif dz < -half_Lz:
+                    dz += Lz
+            return dz
 
         @ti.func
         def wrap_z(zv):
@@ -226,81 +241,68 @@ class BatchEngine:
 
         @ti.func
         def build_pairs(b, n, zw):
-            # Counting sort into cells (container frame), then the half-stencil walk:
-            # own cell (later entries) and (i+1, j), (i-1, j+1), (i, j+1), (i+1, j+1).
-            for c in range(NC):
-                cell_fill[b, c] = 0
-            for i in range(n):
-                ci = ti.cast(ti.floor(x[b, i] / cell_w), ti.i32)
-                cj = ti.cast(ti.floor((z[b, i] - zw) / cell_h), ti.i32)
-                ci = ti.min(ti.max(ci, 0), NX - 1)
-                cj = ti.min(ti.max(cj, 0), NZ - 1)
-                c = cj * NX + ci
-                cell_of[b, i] = c
-                cell_fill[b, c] = cell_fill[b, c] + 1
-            running = 0
-            for c in range(NC):
-                count = cell_fill[b, c]
-                cell_start[b, c] = running
-                cell_fill[b, c] = running
-                running += count
-            cell_start[b, NC] = running
-            for i in range(n):
-                c = cell_of[b, i]
-                order[b, cell_fill[b, c]] = i
-                cell_fill[b, c] = cell_fill[b, c] + 1
-                x0[b, i] = x[b, i]
-                z0[b, i] = z[b, i]
+            # Sweep and prune along x: keep the particles sorted by x (insertion sort, O(N) on
+            # the nearly sorted order of the last build; ties keep their order), then each
+            # particle meets only those within (1 + SKIN) d ahead of it, wrapping at x = L_x.
+            if n_pairs[b] < 0:
+                for i in range(n):
+                    x_order[b, i] = i
+            for a in range(1, n):
+                key = x_order[b, a]
+                xk = x[b, key]
+                j = a - 1
+                while j >= 0 and x[b, x_order[b, j]] > xk:
+                    x_order[b, j + 1] = x_order[b, j]
+                    j -= 1
+                x_order[b, j + 1] = key
+            for r in range(NR + 1):
+                row_start[b, r] = 0
             m = 0
             for a in range(n):
-                p = order[b, a]
-                c = cell_of[b, p]
-                ci = c % NX
-                cj = c // NX
+                p = x_order[b, a]
                 xp = ti.cast(x[b, p], ti.f64)
                 zp = ti.cast(z[b, p], ti.f64)
-                for k in range(5):
-                    lo = a + 1
-                    hi = cell_start[b, c + 1]
-                    if k > 0:
-                        ni = ci + ti.select(k == 2, -1, ti.select(k == 3, 0, 1))
-                        nj = cj + ti.select(k == 1, 0, 1)
-                        if ni >= NX:
-                            ni -= NX
-                        elif ni < 0:
-                            ni += NX
-                        if nj >= NZ:
+                x0[b, p] = x[b, p]
+                z0[b, p] = z[b, p]
+                k = a + 1
+                while k < a + n:
+                    shift = 0.0
+                    kk = k
+                    if kk >= n:
+                        kk -= n
+                        shift = Lx
+                    q = x_order[b, kk]
+                    dx = x[b, q] + shift - xp
+                    if dx >= reach:
+                        break
+                    dz = min_image_z(z[b, q] - zp)
+                    if dx * dx + dz * dz < list_r2:
+                        if m < PM:
+                            # Row of the lower partner: the list is ordered bottom row first.
+                            zl = ti.min(zp, zp + dz)
+                            row = ti.cast(ti.floor((zl - zw) / row_h), ti.i32)
                             if ti.static(PZ):
-                                nj -= NZ
-                            else:
-                                nj = -1
-                        lo = 0
-                        hi = 0
-                        if nj >= 0:
-                            lo = cell_start[b, nj * NX + ni]
-                            hi = cell_start[b, nj * NX + ni + 1]
-                    for a3 in range(lo, hi):
-                        q = order[b, a3]
-                        dx = xp - x[b, q]
-                        if dx > half_Lx:
-                            dx -= Lx
-                        elif dx < -half_Lx:
-                            dx += Lx
-                        dz = zp - z[b, q]
-                        if ti.static(PZ):
-                            if dz > half_Lz:
-                                dz -= Lz
-                            elif dz < -half_Lz:
-                                dz += Lz
-                        if dx * dx + dz * dz < list_r2:
-                            if m < PM:
-                                pair_p[b, m] = p
-                                pair_q[b, m] = q
-                            m += 1
+                                row = ti.cast(ti.floor(wrap_z(zl) / row_h), ti.i32)
+                            row = ti.min(ti.max(row, 0), NR - 1)
+                            scratch_p[b, m] = p
+                            scratch_q[b, m] = q
+                            scratch_row[b, m] = row
+                            row_start[b, row + 1] = row_start[b, row + 1] + 1
+                        m += 1
+                    k += 1
             if m > PM:
                 status[b] = STATUS_PAIR_OVERFLOW
                 status_value[b] = m
                 m = PM
+            # Counting sort of the pairs by row (stable: x order within a row).
+            for r in range(NR):
+                row_start[b, r + 1] = row_start[b, r + 1] + row_start[b, r]
+            for k in range(m):
+                r = scratch_row[b, k]
+                slot = row_start[b, r]
+                pair_p[b, slot] = scratch_p[b, k]
+                pair_q[b, slot] = scratch_q[b, k]
+                row_start[b, r] = slot + 1
             n_pairs[b] = m
             bump(b, C["list_rebuilds"], 1.0)
 
@@ -451,14 +453,19 @@ class BatchEngine:
 
         @ti.func
         def step(b):
-            n = iparams[b, I["n"]]
+            n = iparams[b, IP["n"]]
             dt = params[b, P["dt"]]
             g = params[b, P["gravity"]]
             e_t = params[b, P["e_t"]]
             v_rest = params[b, P["v_rest"]]
-            backoff = iparams[b, I["backoff"]]
+            backoff = iparams[b, IP["backoff"]]
             drop = 0.5 * g * dt * dt
-            moved2 = 0.0
+            # A common shift s of all particles changes no pair distance, so the distance of a
+            # pair can have shrunk by at most |dr_i - s| + |dr_j - s| since the last build:
+            # rebuild once the two largest such deviations add up to the skin. With s the mean
+            # displacement, the layer's collective flight and impact cost no rebuilds.
+            sx = 0.0
+            sz = 0.0
             for i in range(n):
                 xi = wrap_x(x[b, i] + vx[b, i] * dt)
                 zi = z[b, i] + vz[b, i] * dt - drop
@@ -467,12 +474,22 @@ class BatchEngine:
                 x[b, i] = ti.cast(xi, real)
                 z[b, i] = ti.cast(zi, real)
                 vz[b, i] = ti.cast(vz[b, i] - g * dt, real)
-                mx = ti.abs(xi - x0[b, i])
-                mx = ti.min(mx, Lx - mx)
-                mz = ti.abs(zi - z0[b, i])
-                if ti.static(PZ):
-                    mz = ti.min(mz, Lz - mz)
-                moved2 = ti.max(moved2, mx * mx + mz * mz)
+                sx += min_image_x(xi - x0[b, i])
+                sz += min_image_z(zi - z0[b, i])
+            sx /= n
+            sz /= n
+            first2 = 0.0
+            second2 = 0.0
+            for i in range(n):
+                mx = min_image_x(x[b, i] - x0[b, i]) - sx
+                mz = min_image_z(z[b, i] - z0[b, i]) - sz
+                m2 = mx * mx + mz * mz
+                if m2 > second2:
+                    if m2 > first2:
+                        second2 = first2
+                        first2 = m2
+                    else:
+                        second2 = m2
             step_count[b] = step_count[b] + 1
             t = ti.cast(step_count[b], ti.f64) * dt
             zw = 0.0
@@ -480,21 +497,21 @@ class BatchEngine:
             if ti.static(not PZ):
                 zw = container_z(b, t)
                 vw = container_v(b, t)
-            if moved2 > rebuild_r2 or n_pairs[b] < 0:
+            if ti.sqrt(first2) + ti.sqrt(second2) > skin_length or n_pairs[b] < 0:
                 build_pairs(b, n, zw)
-            for _ in range(iparams[b, I["n_sweeps"]]):
-                sweep_pairs(b, dt, e_t, v_rest, iparams[b, I["pair_kind"]],
+            for _ in range(iparams[b, IP["n_sweeps"]]):
+                sweep_pairs(b, dt, e_t, v_rest, iparams[b, IP["pair_kind"]],
                             params[b, P["pair_p0"]], params[b, P["pair_p1"]],
                             params[b, P["pair_p2"]], backoff)
                 if ti.static(not PZ):
-                    walls(b, n, zw, vw, dt, e_t, v_rest, g, iparams[b, I["wall_kind"]],
+                    walls(b, n, zw, vw, dt, e_t, v_rest, g, iparams[b, IP["wall_kind"]],
                           params[b, P["wall_p0"]], params[b, P["wall_p1"]],
                           params[b, P["wall_p2"]], backoff)
             check(b, n, zw, dt)
 
         @ti.func
         def record(b, k):
-            for i in range(iparams[b, I["n"]]):
+            for i in range(iparams[b, IP["n"]]):
                 fx[b, k, i] = ti.cast(x[b, i], rec)
                 fz[b, k, i] = ti.cast(z[b, i], rec)
                 fvx[b, k, i] = ti.cast(vx[b, i], rec)
@@ -509,7 +526,7 @@ class BatchEngine:
                 todo = ti.min(n_frames, frames_left[b])
                 for k in range(todo):
                     if status[b] == STATUS_OK:
-                        for _ in range(iparams[b, I["steps_per_frame"]]):
+                        for _ in range(iparams[b, IP["steps_per_frame"]]):
                             if status[b] == STATUS_OK:
                                 step(b)
                         if status[b] == STATUS_OK:
@@ -525,7 +542,7 @@ class BatchEngine:
                 zw = 0.0
                 if ti.static(not PZ):
                     zw = container_z(b, t)
-                build_pairs(b, iparams[b, I["n"]], zw)
+                build_pairs(b, iparams[b, IP["n"]], zw)
 
         self._advance = advance
         self._rebuild_lists = rebuild_lists

@@ -1,0 +1,555 @@
+"""Parameter sweeps: ``sweep(base_config, out=..., **grid)`` runs a cartesian grid of configs.
+
+Every grid point is ``base_config.replace(**values)`` and runs for the base duration. Points run
+in batches (``batch_size`` systems share one engine and all cores, through ``stream``), and each
+batch is reduced on the fly, so whole trajectories never sit in memory. Per point only what the
+analysis and the figures need is kept:
+
+* the c.m. height z_cm(t) per frame, lab frame [m] (float64);
+* the rescaled temperature T~(t) = T_bar / v0^2 per frame [-] (PHYSICS.md §7; NaN for Gamma = 0);
+* optionally the compartment c.m. heights z_j(t), every ``height_stride``-th frame [m];
+* the ``classify_period`` outcome of z_cm in the steady state (period, passing n, and the fitted
+  centre, sigma, height and SNR of the f_d reference and of every f_d/n peak);
+* the steady-state mean and standard deviation of T~.
+
+Output, for ``out = "renders/fig3"`` (a suffix such as ``.npz`` or ``.csv`` is dropped):
+
+* ``renders/fig3.npz``: the results table (one row per finished point), the base config, the
+  grid and the analysis options as JSON (``meta_json``), and their hash;
+* ``renders/fig3.csv``: the same table, with the base config, grid and hash in ``#`` header lines;
+* ``renders/fig3.points/<index>.npz``: the per-point series (written once, before the row).
+
+Both tables are rewritten atomically after every finished batch. Restarting with the same ``out``
+skips finished points and never recomputes or drops them; restarting with a different base
+config, grid or analysis option raises ``ConfigError`` naming what changed.
+
+Points run in this process by default; any ``concurrent.futures``-style executor (``submit``
+returning futures with ``done()`` and ``result()``, e.g. ``ProcessPoolExecutor`` or a
+``dask.distributed.Client``) runs the batches in workers instead (``run_batch`` is the task).
+
+This module imports no Taichi; the worker imports the driver when it runs.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import hashlib
+import io
+import json
+import math
+import os
+import sys
+import time as _time
+from collections.abc import Callable, Mapping, Sequence
+
+import numpy as np
+
+from .config import SimulationConfig
+from .errors import ConfigError
+from .laws import LAW_CLASSES, law_from_dict, law_to_dict
+from .trajectory import atomic_write
+
+__all__ = ["TIMING_COLUMNS", "SweepResult", "period_bands", "run_batch", "sweep"]
+
+FORMAT_VERSION = 1
+
+# Columns that depend on the machine and the batching, not on the physics: excluded when two
+# sweeps are compared for equality.
+TIMING_COLUMNS = ("wall_seconds",)
+
+_FIELDS = tuple(f.name for f in dataclasses.fields(SimulationConfig))
+
+
+# ----------------------------------------------------------------------------- grid encoding
+def _encode_value(value):
+    """JSON form of a grid value (numbers, strings, None, bools, restitution laws)."""
+    if type(value).__name__ in LAW_CLASSES:
+        return {"law": law_to_dict(value)}
+    if isinstance(value, (np.integer, np.floating)):
+        return value.item()
+    if value is None or isinstance(value, (bool, int, float, str)):
+        return value
+    raise ConfigError(f"grid value {value!r} ({type(value).__name__}) cannot be swept: use"
+                      " numbers, strings, None or restitution law objects.")
+
+
+def _decode_value(value):
+    if isinstance(value, dict) and "law" in value:
+        return law_from_dict(value["law"])
+    return value
+
+
+def _column_value(value):
+    """What a grid value looks like in the table: numbers as numbers, laws as text."""
+    if type(value).__name__ in LAW_CLASSES:
+        return value.describe()
+    return "" if value is None else value
+
+
+def _check_grid(base: SimulationConfig, grid: Mapping) -> dict:
+    if not isinstance(base, SimulationConfig):
+        raise ConfigError(f"base_config = {base!r} is invalid: it must be a SimulationConfig.")
+    if not grid:
+        raise ConfigError("sweep() got no grid: give at least one SimulationConfig field with a"
+                          " list of values, e.g. gamma=[10.0, 20.0].")
+    checked = {}
+    for key, values in grid.items():
+        if key not in _FIELDS:
+            raise ConfigError(f"sweep grid key {key!r} is not a SimulationConfig field: use one"
+                              f" of {list(_FIELDS)}.")
+        if isinstance(values, (str, bytes)) or not isinstance(values, Sequence):
+            raise ConfigError(f"sweep grid {key}={values!r} is invalid: give a list of values,"
+                              f" e.g. {key}=[...].")
+        values = list(values)
+        if not values:
+            raise ConfigError(f"sweep grid {key}=[] is empty: give at least one value.")
+        encoded = [json.dumps(_encode_value(v), sort_keys=True) for v in values]
+        if len(set(encoded)) != len(encoded):
+            raise ConfigError(f"sweep grid {key} has repeated values {values!r}: give each once.")
+        checked[key] = values
+    return checked
+
+
+# ----------------------------------------------------------------------------- the worker
+def _nan_fit() -> dict:
+    return {"centre": math.nan, "sigma": math.nan, "height": math.nan, "snr": math.nan}
+
+
+def _reduce_point(config: SimulationConfig, info: dict, zcm, tt, heights, height_frames,
+                  transient, criterion: dict) -> dict:
+    """Classify one finished system and pack its record (row values + series)."""
+    from .analysis import classify_signal, steady_state_start
+
+    max_period = int(criterion.get("max_period", 4))
+    frames = int(info["frames"])
+    zcm = zcm[:frames]
+    tt = tt[:frames]
+    time = np.arange(frames) * config.frame_interval
+    row = {"status": int(info["status"]), "message": info["message"], "n_frames": frames,
+           "steps": int(info["steps"])}
+    fits = {n: _nan_fit() for n in range(1, max_period + 1)}
+    passed = {n: False for n in range(2, max_period + 1)}
+    period, passing, consistent, lcm = 0, (), False, 0
+    start = frames
+    t_mean = t_std = math.nan
+    if info["status"] == 0:
+        start = steady_state_start(time, transient, config.frequency)
+        result = classify_signal(zcm, config.frames_per_cycle * config.frequency,
+                                 config.frequency, transient_frames=start, **criterion)
+        period, passing = result.period, result.passing
+        consistent, lcm = result.consistent, result.lcm_period
+        for test in (result.reference, *result.tests.values()):
+            fits[test.n] = {"centre": test.fit.centre, "sigma": test.fit.sigma,
+                            "height": test.fit.height, "snr": test.snr}
+            if test.n >= 2:
+                passed[test.n] = bool(result.reference_ok and test.passed)
+        steady = tt[start:]
+        if np.any(np.isfinite(steady)):
+            t_mean = float(np.nanmean(steady))
+            t_std = float(np.nanstd(steady))
+    row.update(period=int(period), passing=" ".join(str(n) for n in passing),
+               consistent=bool(consistent), lcm_period=int(lcm), steady_start=int(start),
+               T_mean=t_mean, T_std=t_std)
+    for n in range(1, max_period + 1):
+        tag = "fd" if n == 1 else f"fd{n}"
+        for name, value in fits[n].items():
+            row[f"{tag}_{name}"] = float(value)
+        if n >= 2:
+            row[f"{tag}_passed"] = passed[n]
+    series = {"zcm": zcm, "T_rescaled": tt, "frame_interval": np.array(config.frame_interval)}
+    if heights is not None:
+        series["compartment_height"] = heights
+        series["compartment_frames"] = height_frames
+    return {"row": row, "series": series}
+
+
+def run_batch(configs: Sequence, transient: float | None = None,
+              criterion: Mapping | None = None, height_stride: int | None = None,
+              n_compartments: int = 50) -> list[dict]:
+    """Run ``configs`` together through ``tg.stream`` and reduce each one (the sweep's task).
+
+    ``configs`` are ``SimulationConfig`` objects or their ``to_dict()`` forms. Returns one record
+    per config, ``{"row": {...}, "series": {...}}`` (see the module docstring). Runs in any
+    process: an executor's worker imports Taichi here, not at submission.
+    """
+    from .analysis import compartment_com_height, rescaled_temperature
+    from .driver import stream
+
+    configs = [c if isinstance(c, SimulationConfig) else SimulationConfig.from_dict(c)
+               for c in configs]
+    criterion = dict(criterion or {})
+    zcm = [np.full(c.n_frames, np.nan) for c in configs]
+    tt = [np.full(c.n_frames, np.nan) for c in configs]
+    stride = int(height_stride) if height_stride else 0
+    h_frames = [np.arange(0, c.n_frames, stride) if stride else None for c in configs]
+    heights = [np.full((len(f), n_compartments), np.nan, np.float32) if stride else None
+               for f in h_frames]
+
+    def reduce(k, first, pos, vel):
+        c = configs[k]
+        m = len(pos)
+        zcm[k][first:first + m] = pos[:, :, 1].mean(axis=1, dtype=np.float64)
+        if c.peak_velocity > 0:
+            tt[k][first:first + m] = rescaled_temperature(vel, pos[:, :, 0], c.width,
+                                                          c.peak_velocity, n_compartments)
+        if stride:
+            local = np.arange(first, first + m)
+            keep = local % stride == 0
+            if np.any(keep):
+                rows = local[keep] // stride
+                heights[k][rows] = compartment_com_height(pos[keep], c.width,
+                                                          n_compartments=n_compartments)
+
+    t0 = _time.perf_counter()
+    infos = stream(configs, reduce, progress=False)
+    wall = (_time.perf_counter() - t0) / len(configs)
+    records = []
+    for k, c in enumerate(configs):
+        rec = _reduce_point(c, infos[k], zcm[k], tt[k], heights[k], h_frames[k], transient,
+                            criterion)
+        rec["row"]["wall_seconds"] = wall
+        records.append(rec)
+    return records
+
+
+# ----------------------------------------------------------------------------- results
+@dataclasses.dataclass
+class SweepResult:
+    """A (possibly partial) sweep read from its ``out`` files; pure NumPy.
+
+    Attributes
+    ----------
+    path : str
+        The output stem (``<path>.npz``, ``<path>.csv``, ``<path>.points/``).
+    base_config : SimulationConfig
+    grid : dict key -> list of values (laws as law objects)
+    options : dict
+        transient, criterion, height_stride, n_compartments.
+    rows : list of dict
+        One row per finished point, in point order; ``row["index"]`` is the point's place in
+        the cartesian product (last grid key fastest).
+    """
+
+    path: str
+    base_config: SimulationConfig
+    grid: dict
+    options: dict
+    rows: list
+
+    @property
+    def n_points(self) -> int:
+        """Points in the whole grid [-]."""
+        return math.prod(len(v) for v in self.grid.values())
+
+    @property
+    def complete(self) -> bool:
+        return len(self.rows) == self.n_points
+
+    @property
+    def columns(self) -> list[str]:
+        return list(self.rows[0]) if self.rows else []
+
+    def column(self, name: str) -> np.ndarray:
+        """One column over the finished points, as an array."""
+        return np.array([row[name] for row in self.rows])
+
+    def point_values(self, index: int) -> dict:
+        """Grid values (decoded: laws as law objects) of point ``index``."""
+        return _point_values(self.grid, index)
+
+    def config(self, index: int) -> SimulationConfig:
+        """The SimulationConfig of point ``index``."""
+        return self.base_config.replace(**self.point_values(index))
+
+    def series(self, index: int) -> dict:
+        """The per-point arrays of finished point ``index`` (z_cm, T~, optional heights)."""
+        with np.load(_series_path(self.path, index), allow_pickle=False) as data:
+            return {k: data[k] for k in data.files if k != "config_json"}
+
+    @classmethod
+    def load(cls, path: str | os.PathLike) -> SweepResult:
+        """Read the table written by ``sweep`` at ``path``."""
+        stem = _stem(path)
+        with np.load(stem + ".npz", allow_pickle=False) as data:
+            version = int(data["format_version"])
+            if version != FORMAT_VERSION:
+                raise ConfigError(f"{stem}.npz: sweep format_version = {version} is not supported"
+                                  f" (this library reads {FORMAT_VERSION}).")
+            meta = json.loads(str(data["meta_json"]))
+            rows = json.loads(str(data["rows_json"]))
+        grid = {k: [_decode_value(v) for v in vals] for k, vals in meta["grid"]}
+        return cls(stem, SimulationConfig.from_dict(meta["base_config"]), grid,
+                   meta["options"], rows)
+
+
+def _point_values(grid: Mapping, index: int) -> dict:
+    sizes = [len(v) for v in grid.values()]
+    values = {}
+    for (key, vals), place in zip(grid.items(), np.unravel_index(index, sizes)):
+        values[key] = _decode_value(vals[int(place)])
+    return values
+
+
+def _stem(path) -> str:
+    path = os.fspath(path)
+    root, ext = os.path.splitext(path)
+    return root if ext in (".npz", ".csv") else path
+
+
+def _series_path(stem: str, index: int) -> str:
+    return os.path.join(stem + ".points", f"{index:06d}.npz")
+
+
+def _meta(base: SimulationConfig, grid: Mapping, options: Mapping) -> dict:
+    return {"base_config": base.to_dict(),
+            # A list of pairs: the key order (the product's order) survives sort_keys.
+            "grid": [[k, [_encode_value(v) for v in vals]] for k, vals in grid.items()],
+            "options": dict(options)}
+
+
+def _hash(meta: Mapping) -> str:
+    return hashlib.sha256(json.dumps(meta, sort_keys=True).encode()).hexdigest()[:16]
+
+
+def _check_resume(stem: str, meta: dict, old: dict) -> None:
+    """Refuse to mix points of a different sweep into ``stem``; say what changed."""
+    changes = []
+    new_base, old_base = meta["base_config"], old["base_config"]
+    for key in sorted(set(new_base) | set(old_base)):
+        if new_base.get(key) != old_base.get(key):
+            changes.append(f"base_config.{key}: {old_base.get(key)!r} -> {new_base.get(key)!r}")
+    new_grid, old_grid = dict(meta["grid"]), dict(old["grid"])
+    if list(new_grid) != list(old_grid):
+        changes.append(f"grid keys: {list(old_grid)} -> {list(new_grid)}")
+    for key, values in new_grid.items():
+        if key in old_grid and values != old_grid[key]:
+            changes.append(f"grid {key}: {old_grid[key]!r} -> {values!r}")
+    for key in sorted(set(meta["options"]) | set(old["options"])):
+        if meta["options"].get(key) != old["options"].get(key):
+            changes.append(f"option {key}: {old['options'].get(key)!r} ->"
+                           f" {meta['options'].get(key)!r}")
+    if changes:
+        raise ConfigError(
+            f"sweep(out={stem!r}) already holds a different sweep, so resuming would mix results:"
+            f" {'; '.join(changes)}. Use a new out path for the new sweep, or call sweep with the"
+            " same base config, grid and options to resume the old one.")
+
+
+def _write_tables(stem: str, meta: dict, digest: str, rows: list) -> None:
+    rows = sorted(rows, key=lambda r: r["index"])
+    arrays = {"meta_json": np.array(json.dumps(meta, sort_keys=True)),
+              "rows_json": np.array(json.dumps(rows)),
+              "hash": np.array(digest), "format_version": np.array(FORMAT_VERSION),
+              "base_config_json": np.array(json.dumps(meta["base_config"], sort_keys=True))}
+    if rows:
+        for name in rows[0]:
+            values = [r[name] for r in rows]
+            if all(isinstance(v, (bool, int, float)) for v in values):
+                arrays[f"col_{name}"] = np.array(values)
+            else:
+                arrays[f"col_{name}"] = np.array([str(v) for v in values])
+    atomic_write(stem + ".npz", lambda h: np.savez(h, **arrays))
+    text = io.StringIO()
+    text.write(f"# taichi_grains sweep, format {FORMAT_VERSION}, hash {digest}\n")
+    text.write(f"# base_config: {json.dumps(meta['base_config'], sort_keys=True)}\n")
+    text.write(f"# grid: {json.dumps(meta['grid'], sort_keys=True)}\n")
+    text.write(f"# options: {json.dumps(meta['options'], sort_keys=True)}\n")
+    if rows:
+        writer = csv.DictWriter(text, fieldnames=list(rows[0]), lineterminator="\n")
+        writer.writeheader()
+        for r in rows:
+            writer.writerow({k: (repr(v) if isinstance(v, float) else v) for k, v in r.items()})
+    atomic_write(stem + ".csv", lambda h: h.write(text.getvalue().encode()))
+
+
+def _write_series(stem: str, index: int, config: SimulationConfig, series: Mapping) -> None:
+    arrays = dict(series)
+    arrays["config_json"] = np.array(config.to_json())
+    atomic_write(_series_path(stem, index), lambda h: np.savez(h, **arrays))
+
+
+class _SweepProgress:
+    """Points done, elapsed time and ETA on stderr, or a user callable."""
+
+    def __init__(self, total: int, done: int, progress):
+        self.total, self.done0 = total, done
+        self.callback = progress if callable(progress) else None
+        self.enabled = bool(progress) if progress is not None else sys.stderr.isatty()
+        self.start = _time.perf_counter()
+
+    def update(self, done: int):
+        elapsed = _time.perf_counter() - self.start
+        new = done - self.done0
+        eta = elapsed / new * (self.total - done) if new > 0 else math.nan
+        if self.callback is not None:
+            self.callback(done, self.total, elapsed, eta)
+            return
+        if not self.enabled:
+            return
+        frac = done / max(self.total, 1)
+        bar = "#" * int(30 * frac) + "." * (30 - int(30 * frac))
+        sys.stderr.write(f"\rsweep [{bar}] {done}/{self.total} points, {elapsed:7.1f} s elapsed,"
+                         f" ETA {eta:7.1f} s ")
+        if done >= self.total:
+            sys.stderr.write("\n")
+        sys.stderr.flush()
+
+
+# ----------------------------------------------------------------------------- sweep
+def sweep(base_config: SimulationConfig, out: str | os.PathLike, *, executor=None,
+          batch_size: int | None = None, progress: bool | Callable | None = None,
+          transient: float | None = None, criterion: Mapping | None = None,
+          height_stride: int | None = None, n_compartments: int = 50,
+          **grid) -> SweepResult:
+    """Run the cartesian product of ``grid`` around ``base_config``; resumable.
+
+    Parameters
+    ----------
+    base_config : SimulationConfig
+        Every field not in the grid, including ``duration`` (each point runs that long).
+    out : path
+        Output stem: writes ``<out>.npz``, ``<out>.csv`` and ``<out>.points/`` (a ``.npz`` or
+        ``.csv`` suffix is dropped). An existing sweep there is resumed: its finished points are
+        kept and skipped. A different base config, grid or option there raises ``ConfigError``.
+    executor : concurrent.futures-style executor or None
+        None runs the batches here, one after the other. Otherwise each batch is
+        ``executor.submit(run_batch, ...)`` (``ProcessPoolExecutor``, ``dask.distributed.Client``,
+        ...) and results are written as they finish.
+    batch_size : int or None
+        Systems simulated together in one engine (one thread each) [-]; None: the number of
+        CPU cores. Points sharing a geometry are batched together, in grid order.
+    progress : bool, callable or None
+        Show points done and the ETA on stderr (None: when stderr is a terminal), or call
+        ``progress(done, total, elapsed_s, eta_s)`` after every finished batch.
+    transient : float or None
+        Time skipped before the spectrum and the T~ mean [s]; None: max(0.5 s, 35 cycles) per
+        point. It must be shorter than the duration.
+    criterion : mapping or None
+        Keywords of ``analysis.classify_period`` (``max_period`` default 4, ``min_snr``, ...).
+    height_stride : int or None
+        Keep the compartment c.m. heights every ``height_stride``-th frame (None: not kept).
+    n_compartments : int
+        N_c for T~ and the heights [-] (paper: 50).
+    **grid
+        SimulationConfig field names with lists of values, e.g. ``frequency=[40.0, 70.0],
+        gamma=[10.0, 20.0], restitution=[tg.DryRestitution(), tg.WetRestitution()]``.
+
+    Returns
+    -------
+    SweepResult with every point (also readable later with ``SweepResult.load(out)``).
+    """
+    grid = _check_grid(base_config, grid)
+    criterion = dict(criterion or {})
+    criterion.setdefault("max_period", 4)
+    if transient is not None and not (isinstance(transient, (int, float)) and transient >= 0):
+        raise ConfigError(f"sweep(transient={transient!r}) is invalid: give None or a time >= 0"
+                          " [s].")
+    if batch_size is None:
+        batch_size = os.cpu_count() or 1
+    if not isinstance(batch_size, int) or batch_size < 1:
+        raise ConfigError(f"sweep(batch_size={batch_size!r}) is invalid: it must be an integer"
+                          " >= 1.")
+    if height_stride is not None and (not isinstance(height_stride, int) or height_stride < 1):
+        raise ConfigError(f"sweep(height_stride={height_stride!r}) is invalid: give None or an"
+                          " integer >= 1.")
+    options = {"transient": transient, "criterion": criterion, "height_stride": height_stride,
+               "n_compartments": int(n_compartments)}
+    stem = _stem(out)
+    # Through JSON, so tuples, numpy scalars and ints-as-floats compare as they are stored.
+    meta = json.loads(json.dumps(_meta(base_config, grid, options)))
+    digest = _hash(meta)
+
+    # Build (and so validate) every config before anything runs.
+    n_points = math.prod(len(v) for v in grid.values())
+    configs = []
+    for index in range(n_points):
+        values = _point_values(grid, index)
+        try:
+            configs.append(base_config.replace(**values))
+        except ConfigError as err:
+            raise ConfigError(f"sweep point {index} ({values}): {err}") from None
+    from .analysis.steady import default_transient
+
+    for index, c in enumerate(configs):
+        skip = default_transient(c.frequency) if transient is None else transient
+        if skip >= c.duration:
+            raise ConfigError(f"sweep point {index}: transient {skip:g} s is not shorter than"
+                              f" duration {c.duration:g} s, so nothing is left to analyse."
+                              " Use a longer duration or pass a shorter transient=.")
+
+    rows: list[dict] = []
+    if os.path.exists(stem + ".npz"):
+        with np.load(stem + ".npz", allow_pickle=False) as data:
+            old = json.loads(str(data["meta_json"]))
+            rows = json.loads(str(data["rows_json"]))
+        _check_resume(stem, meta, old)
+    finished = {r["index"] for r in rows}
+    pending = [i for i in range(n_points) if i not in finished]
+
+    # Batches: grid order, grouped by geometry (one engine per geometry).
+    from .driver import _geometry_key
+
+    groups: dict = {}
+    for i in pending:
+        groups.setdefault(_geometry_key(configs[i]), []).append(i)
+    batches = [members[j:j + batch_size] for members in groups.values()
+               for j in range(0, len(members), batch_size)]
+
+    bar = _SweepProgress(n_points, len(rows), progress)
+    if rows or not pending:
+        bar.update(len(rows))
+    task_options = {"transient": transient, "criterion": criterion,
+                    "height_stride": height_stride, "n_compartments": int(n_compartments)}
+
+    def finish(batch, records):
+        for i, rec in zip(batch, records):
+            _write_series(stem, i, configs[i], rec["series"])
+            row = {"index": i}
+            row.update({k: _column_value(v) for k, v in _point_values(grid, i).items()})
+            row.update(rec["row"])
+            rows.append(row)
+        _write_tables(stem, meta, digest, rows)
+        bar.update(len(rows))
+
+    if not os.path.exists(stem + ".npz"):
+        _write_tables(stem, meta, digest, rows)
+    if executor is None:
+        for batch in batches:
+            finish(batch, run_batch([configs[i] for i in batch], **task_options))
+    else:
+        futures = [(batch, executor.submit(run_batch, [configs[i].to_dict() for i in batch],
+                                           **task_options)) for batch in batches]
+        while futures:
+            waiting = []
+            for batch, fut in futures:
+                if fut.done():
+                    finish(batch, fut.result())
+                else:
+                    waiting.append((batch, fut))
+            futures = waiting
+            if futures:
+                _time.sleep(0.05)
+    return SweepResult.load(stem)
+
+
+# ----------------------------------------------------------------------------- thresholds
+def period_bands(result: SweepResult, x: str, y: str = "gamma", period: int = 3,
+                 where: Mapping | None = None) -> dict:
+    """For each value of grid key ``x``, the ``y`` values whose point has ``period``.
+
+    Returns ``{x_value: {"lower": min y, "upper": max y, "values": [y, ...],
+    "step": grid step of y}}``; x values without such a point map to lower = upper = NaN.
+    ``where`` selects rows with fixed column values (e.g. ``{"restitution": "dry kappa=0.1"}``).
+    """
+    ys = sorted(result.grid[y])
+    step = float(np.min(np.diff(ys))) if len(ys) > 1 else math.nan
+    bands = {}
+    for xv in result.grid[x]:
+        key = _column_value(xv)
+        hits = sorted(r[y] for r in result.rows
+                      if r[x] == key and r["period"] == period
+                      and all(r[k] == v for k, v in (where or {}).items()))
+        bands[key] = {"lower": hits[0] if hits else math.nan,
+                      "upper": hits[-1] if hits else math.nan, "values": hits, "step": step}
+    return bands
