@@ -113,13 +113,22 @@ def test_moving_wall_impact_matches_numpy_replay():
             if pen > 0:
                 un = sign * (vz - vw)
                 if un < 0:
-                    vz_new = vz - (1 + e) * un * sign
-                    assert (vz_new - vw) == pytest.approx(-e * (vz - vw), rel=1e-12)
-                    tau = min(pen / -un, dt)
-                    z += (vz_new - vz) * tau
+                    # back-off along the parabolic relative path (gravity and wall acceleration)
+                    acc = sign * (-g + w * w * zw)
+                    disc = un * un + 2 * acc * pen
+                    tau = 2 * pen / (-un + math.sqrt(disc)) if disc >= 0 else pen / -un
+                    tau = min(tau, dt)
+                    u_c = min(un - acc * tau, 0.0)
+                    u_end = -e * u_c + acc * tau
+                    gap = -e * u_c * tau + 0.5 * acc * tau * tau
+                    if gap < 0:
+                        gap, u_end = 0.0, max(u_end, 0.0)
+                    vz, z = vw + sign * u_end, contact + sign * gap
                     x = (x + (e_t * vx - vx) * tau) % c.width
-                    vz, vx = vz_new, e_t * vx
+                    vx = e_t * vx
                     impacts += 1
+                    # the rebound is -e times the impact velocity relative to the moving wall
+                    assert sign * (vz - vw) == pytest.approx(-e * u_c + acc * tau, rel=1e-12)
                 if sign * (z - contact) < 0:
                     z = contact
     assert impacts >= 3
@@ -187,6 +196,20 @@ def test_elastic_gas_keeps_energy_and_momentum_to_round_off():
     assert abs(ke[-1] / ke[0] - 1) < 1e-12
     px = traj.velocity[:, :, 0].sum(axis=1)
     assert np.max(np.abs(px - px[0])) < 1e-12 * np.abs(vel[:, 0]).sum()
+
+
+def test_elastic_layer_under_gravity_keeps_total_energy():
+    """Back-off along the exact parabolic path: an elastic gas bouncing on still walls under
+    gravity keeps KE + m g z to round-off (a wall clamp gains O(dt) per bounce, PHYSICS.md §6)."""
+    c = tg.SimulationConfig(n_particles=40, width=20 * D, height=14 * D, gamma=0.0,
+                            restitution=tg.ConstantRestitution(1.0), rest_velocity=0.0,
+                            duration=0.3, frames_per_cycle=10)
+    pos, _ = tg.placement.initial_state(c)
+    vel = np.random.default_rng(1).normal(0.0, 0.2, (c.n_particles, 2))
+    traj = tg.simulate(c, initial_state=tg.InitialState(pos, vel), record_dtype=np.float64)
+    energy = traj.kinetic_energy() / c.mass + c.gravity * (traj.position[..., 1] - c.radius).sum(1)
+    assert traj.metadata["counters"]["wall_collisions"] > 200
+    assert np.max(np.abs(energy / energy[0] - 1)) < 1e-10
 
 
 def test_horizontal_momentum_conserved_in_vibrated_layer():

@@ -387,7 +387,7 @@ class BatchEngine:
                              backoff)
 
         @ti.func
-        def walls(b, n, zw, vw, dt, e_t, v_rest, g, kind, a0, a1, a2, backoff):
+        def walls(b, n, zw, vw, omega, dt, e_t, v_rest, g, kind, a0, a1, a2, backoff):
             z_bottom = zw + r
             z_lid = zw + Lz - r
             for i in range(n):
@@ -406,19 +406,41 @@ class BatchEngine:
                         counters[b, C["max_wall_penetration"]], pen)
                     un = sign * (vzi - vw)
                     if un < 0.0:
-                        vn = -un
+                        u_c = un  # normal velocity relative to the wall at the impact
+                        tau = 0.0
+                        # Relative normal acceleration of particle and wall, -g - z_w'' with
+                        # z_w'' = -omega^2 z_w: under gravity and a vibrating wall the relative
+                        # motion within the step is a parabola, not a line.
+                        acc = sign * (-g + omega * omega * zw)
+                        if backoff != 0:
+                            # Time since contact: gap(t - tau) = 0 for the gap -pen now, i.e.
+                            # acc tau^2 / 2 - un tau - pen = 0 (stable root form).
+                            disc = un * un + 2.0 * acc * pen
+                            tau = pen / -un
+                            if disc >= 0.0:
+                                tau = 2.0 * pen / (-un + ti.sqrt(disc))
+                            tau = ti.min(tau, dt)
+                            u_c = ti.min(un - acc * tau, 0.0)
+                        vn = -u_c
                         e = restitution(kind, a0, a1, a2, vn)
                         if vn < v_rest:
                             e = 0.0
-                        vz_new = vzi - (1.0 + e) * un * sign
                         vx_new = e_t * vxi
+                        vz_new = vzi - (1.0 + e) * un * sign
+                        if backoff != 0:
+                            # Replay the last tau with the rebound velocity: exact for a
+                            # parabolic relative path, so e = 1 creates no energy.
+                            u_end = -e * u_c + acc * tau
+                            gap = -e * u_c * tau + 0.5 * acc * tau * tau
+                            if gap < 0.0:  # lands again within the step: rests on the wall
+                                gap = 0.0
+                                u_end = ti.max(u_end, 0.0)
+                            vz_new = vw + sign * u_end
+                            zi = z_wall + sign * gap
+                            x[b, i] = ti.cast(wrap_x(x[b, i] + (vx_new - vxi) * tau), real)
                         bump(b, C["wall_collisions"], 1.0)
                         bump(b, C["wall_energy"], 0.5 * (
                             vx_new * vx_new + vz_new * vz_new - vxi * vxi - vzi * vzi))
-                        if backoff != 0:
-                            tau = ti.min(pen / vn, dt)
-                            zi += (vz_new - vzi) * tau
-                            x[b, i] = ti.cast(wrap_x(x[b, i] + (vx_new - vxi) * tau), real)
                         vz[b, i] = ti.cast(vz_new, real)
                         vx[b, i] = ti.cast(vx_new, real)
                     if sign * (zi - z_wall) < 0.0:
@@ -504,9 +526,9 @@ class BatchEngine:
                             params[b, P["pair_p0"]], params[b, P["pair_p1"]],
                             params[b, P["pair_p2"]], backoff)
                 if ti.static(not PZ):
-                    walls(b, n, zw, vw, dt, e_t, v_rest, g, iparams[b, IP["wall_kind"]],
-                          params[b, P["wall_p0"]], params[b, P["wall_p1"]],
-                          params[b, P["wall_p2"]], backoff)
+                    walls(b, n, zw, vw, params[b, P["omega"]], dt, e_t, v_rest, g,
+                          iparams[b, IP["wall_kind"]], params[b, P["wall_p0"]],
+                          params[b, P["wall_p1"]], params[b, P["wall_p2"]], backoff)
             check(b, n, zw, dt)
 
         @ti.func
