@@ -1,0 +1,67 @@
+"""Statistical validation against hard-disk kinetic theory (PHYSICS.md §5, V12 and V14).
+
+Minutes of CPU, so behind the ``validation`` marker: run with ``python -m pytest -m validation``.
+"""
+
+import numpy as np
+import pytest
+from conftest import D
+
+import taichi_grains as tg
+from taichi_grains.reference import enskog_frequency, haff_temperature, square_box_side
+
+pytestmark = pytest.mark.validation
+
+T_PER_MASS = 0.01  # per-component temperature T/m [m^2/s^2] (0.1 m/s per component)
+
+
+def gas_box(n, eta, law, duration, seed=1, frames=1):
+    side = square_box_side(n, D, eta)
+    return tg.SimulationConfig(n_particles=n, width=side, height=side, gamma=0.0, gravity=0.0,
+                               periodic_z=True, restitution=law, rest_velocity=0.0,
+                               frequency=1.0 / duration, frames_per_cycle=frames,
+                               duration=duration, dt=5e-6, seed=seed)
+
+
+def equilibrated(n, eta, seed=1):
+    """An elastic gas at T/m = T_PER_MASS, run 0.2 s from random placement (structure relaxes)."""
+    c = gas_box(n, eta, tg.ConstantRestitution(1.0), 0.2, seed)
+    pos, _ = tg.placement.initial_state(c)
+    vel = np.random.default_rng(seed).normal(0.0, np.sqrt(T_PER_MASS), (n, 2))
+    vel -= vel.mean(axis=0)
+    traj = tg.simulate(c, initial_state=tg.InitialState(pos, vel), record_dtype=np.float64)
+    return traj.final_position, traj.final_velocity
+
+
+@pytest.mark.parametrize("eta", [0.1, 0.3])
+def test_elastic_collision_frequency_matches_enskog(eta):
+    """V12: collisions per particle per second against Enskog with Henderson's g(sigma)."""
+    n, duration = 256, 0.5
+    pos, vel = equilibrated(n, eta)
+    c = gas_box(n, eta, tg.ConstantRestitution(1.0), duration)
+    traj = tg.simulate(c, initial_state=tg.InitialState(pos, vel), record_dtype=np.float64)
+    t_per_mass = np.mean(vel**2)
+    rate = 2 * traj.metadata["counters"]["pair_collisions"] / (n * duration)
+    expected = enskog_frequency(n / (c.width * c.height), D, t_per_mass)
+    # Event-driven MD gives 0.995-0.999 of Enskog here (PHYSICS.md §5); allow 3 % for the
+    # time step and ~2e4 collisions of statistics.
+    assert rate / expected == pytest.approx(1.0, abs=0.03)
+
+
+@pytest.mark.parametrize("e,tolerance", [(0.95, 0.03), (0.9, 0.06)])
+def test_haff_cooling_law(e, tolerance):
+    """V14: a homogeneously cooling gas at eta = 0.1, T(t) = T0 / (1 + t/tau0)^2 up to 1.5 tau0.
+
+    Event-driven MD gives T/T_Haff = 0.99-1.01 at e = 0.95 but 1.036-1.046 at e = 0.9 (PHYSICS.md
+    §5, velocity correlations), so e = 0.9 gets 6 %; measured here: up to 1.054 at 1.5 tau0."""
+    n, eta = 400, 0.1
+    pos, vel = equilibrated(n, eta, seed=2)
+    t0 = np.mean(vel**2)
+    nd = n / square_box_side(n, D, eta) ** 2
+    tau0 = 4.0 / ((1 - e * e) * enskog_frequency(nd, D, t0))
+    c = gas_box(n, eta, tg.ConstantRestitution(e), 1.5 * tau0, frames=30)
+    traj = tg.simulate(c, initial_state=tg.InitialState(pos, vel), record_dtype=np.float64)
+    v = traj.velocity - traj.velocity.mean(axis=1, keepdims=True)
+    temperature = np.mean(v**2, axis=(1, 2))
+    ratio = temperature / haff_temperature(traj.time, t0, tau0)
+    np.testing.assert_allclose(ratio, 1.0, atol=tolerance)
