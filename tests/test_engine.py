@@ -263,6 +263,18 @@ def test_dry_bed_rests_with_and_without_rest_rule():
         assert traj.final_position[:, 1].min() >= traj.config.radius - 1e-12
 
 
+def test_chunking_does_not_change_the_trajectory(monkeypatch):
+    """Launch boundaries (frames per chunk) must not change a single bit."""
+    from taichi_grains import driver
+
+    c = tg.SimulationConfig(duration=0.05, restitution=tg.WetRestitution(), seed=3)
+    whole = tg.simulate(c)
+    monkeypatch.setattr(driver, "CHUNK_BUFFER_BYTES", 7 * c.n_particles * 16)
+    chunked = tg.simulate(c)
+    assert np.array_equal(whole.position, chunked.position)
+    assert np.array_equal(whole.final_velocity, chunked.final_velocity)
+
+
 def test_determinism_and_batching_are_bitwise():
     a = tg.SimulationConfig(duration=0.02, restitution=tg.DryRestitution(), seed=4)
     b = a.replace(gamma=20.0, restitution=tg.WetRestitution(), seed=5)

@@ -1,0 +1,92 @@
+"""Smoke tests of the scene scripts: each runs with --quick in a subprocess into a temporary
+directory and must write non-empty, well-formed outputs (PNG / MP4 / Markdown / JSON).
+
+The scenes run one after another (one simulation process at a time). Some get fewer seeds or
+Gamma values than their defaults to keep the whole module under ~2 minutes.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import time
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+SCENES = os.path.join(ROOT, "scenes")
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+QUICK_LIMIT_S = 40.0
+
+
+def run_scene(name: str, out_dir, *extra: str) -> subprocess.CompletedProcess:
+    cmd = [sys.executable, os.path.join(SCENES, name), "--quick", "--out-dir", str(out_dir),
+           *extra]
+    env = dict(os.environ, MPLBACKEND="Agg")
+    t0 = time.perf_counter()
+    proc = subprocess.run(cmd, check=False, cwd=ROOT, env=env, capture_output=True, text=True,
+                          timeout=120)
+    wall = time.perf_counter() - t0
+    assert proc.returncode == 0, (f"{name} failed (rc {proc.returncode}):\n{proc.stdout[-3000:]}"
+                                  f"\n{proc.stderr[-3000:]}")
+    assert "wrote" in proc.stdout and "finished in" in proc.stdout, proc.stdout
+    assert wall < QUICK_LIMIT_S, f"{name} --quick took {wall:.1f} s (limit {QUICK_LIMIT_S} s)"
+    return proc
+
+
+def assert_png(path):
+    assert os.path.isfile(path), f"{path} missing"
+    assert os.path.getsize(path) > 1000, f"{path} is (nearly) empty"
+    with open(path, "rb") as fh:
+        assert fh.read(8) == PNG_MAGIC, f"{path} is not a PNG"
+
+
+def assert_mp4(path):
+    assert os.path.isfile(path), f"{path} missing"
+    assert os.path.getsize(path) > 1000, f"{path} is (nearly) empty"
+    with open(path, "rb") as fh:
+        head = fh.read(12)
+    assert head[4:8] == b"ftyp", f"{path} is not an MP4 (header {head!r})"
+
+
+def test_fig1_snapshots(tmp_path):
+    proc = run_scene("fig1_snapshots.py", tmp_path)
+    assert_png(tmp_path / "fig1_snapshots.png")
+    assert "frame" in proc.stdout
+
+
+def test_fig2_spectra(tmp_path):
+    proc = run_scene("fig2_spectra.py", tmp_path, "--lower", "22", "24", "--upper", "34")
+    assert_png(tmp_path / "fig2a_spectra_lower.png")
+    assert_png(tmp_path / "fig2b_spectra_upper.png")
+    assert proc.stdout.count("-> period") == 3  # classify_period summary per Gamma
+
+
+def test_fig5_time_space(tmp_path):
+    run_scene("fig5_time_space.py", tmp_path)
+    assert_png(tmp_path / "fig5_time_space.png")
+
+
+def test_fig6_temperature(tmp_path):
+    proc = run_scene("fig6_temperature.py", tmp_path, "--seeds", "1", "2")
+    assert_png(tmp_path / "fig6_temperature.png")
+    assert "T~_dry" in proc.stdout and "T~_wet" in proc.stdout
+
+
+def test_video(tmp_path):
+    run_scene("video.py", tmp_path, "--every", "5", "--width-px", "640")
+    assert_mp4(tmp_path / "video_wet.mp4")
+
+
+def test_paper_comparison(tmp_path):
+    run_scene("paper_comparison.py", tmp_path, "--seeds", "1", "2", "--et-seeds", "1")
+    md = tmp_path / "paper_comparison.md"
+    js = tmp_path / "paper_comparison.json"
+    assert md.is_file() and md.stat().st_size > 500
+    text = md.read_text()
+    assert "T~_dry" in text and "T~_wet" in text and "e_t" in text
+    doc = json.loads(js.read_text())
+    assert doc["mode"] == "quick"
+    for key in ("dry_et1", "wet_et1", "dry_et0.9", "wet_et0.9", "dry_et0.5", "wet_et0.5"):
+        assert doc["summary"][key]["T"]["n"] >= 1, key
+    assert doc["summary"]["dry_et1"]["T"]["n"] == 2
