@@ -84,12 +84,18 @@ def parse(p: argparse.ArgumentParser, argv=None) -> argparse.Namespace:
 
 def law(kind: str, st_c: float = PAPER["st_c"], e_inf: float = PAPER["e_inf"],
         kappa: float = PAPER["kappa"]):
-    """The paper's restitution law: ``"wet"`` (St_c, e_inf) or ``"dry"`` (kappa)."""
+    """The paper's restitution law: ``"wet"`` (St_c, e_inf) or ``"dry"`` (kappa); the model
+    variants ``"wet_two_body"`` (two-body Stokes number for pairs) and ``"plastic"`` (e = 0 for
+    every impact: the paper's "extremely large St_c" limit, section 5)."""
     if kind == "wet":
         return tg.WetRestitution(st_c=st_c, e_inf=e_inf)
+    if kind == "wet_two_body":
+        return tg.WetRestitution(st_c=st_c, e_inf=e_inf, stokes_convention="two_body")
     if kind == "dry":
         return tg.DryRestitution(kappa=kappa)
-    raise ValueError(f"law kind {kind!r}: use 'wet' or 'dry'")
+    if kind == "plastic":
+        return tg.ConstantRestitution(0.0)
+    raise ValueError(f"law kind {kind!r}: use 'wet', 'dry', 'wet_two_body' or 'plastic'")
 
 
 def paper_config(kind: str = "wet", *, duration: float = PAPER["duration"], seed: int = 1,

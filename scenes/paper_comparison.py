@@ -53,6 +53,21 @@ def peak_record(result) -> dict:
     }
 
 
+# Model variants at e_t = 1: the two-body Stokes convention for wet pairs, and e = 0 for every
+# impact (the limit the paper calls "extremely large St_c", where the layer should move as one).
+VARIANTS = ("wet_two_body", "plastic")
+
+
+def summarise(sel) -> dict:
+    return {
+        "T": spread([x["T_mean"] for x in sel]),
+        "T_std_in_time": spread([x["T_std_in_time"] for x in sel]),
+        "f_d3_pass": [x["spectrum"]["f_d3_passes"] for x in sel],
+        "period": [x["spectrum"]["period"] for x in sel],
+        "seeds": [x["seed"] for x in sel],
+    }
+
+
 def main(argv=None):
     p = C.parser(__doc__.split("\n\n")[0], default_seeds=(1, 2, 3))
     p.add_argument("--et-seeds", type=int, default=None,
@@ -66,6 +81,9 @@ def main(argv=None):
             for kind in ("dry", "wet"):
                 for seed in (args.seeds if e_t == 1.0 else et_seeds):
                     runs.append((kind, e_t, seed))
+        for kind in VARIANTS:
+            for seed in et_seeds:
+                runs.append((kind, 1.0, seed))
         configs = [C.paper_config(kind, duration=args.duration, seed=seed,
                                   tangential_restitution=e_t) for kind, e_t, seed in runs]
         print(f"{len(configs)} runs in one batch: {configs[0].n_frames} frames each,"
@@ -94,13 +112,9 @@ def main(argv=None):
         for e_t in E_T_VALUES:
             for kind in ("dry", "wet"):
                 sel = select(kind, e_t)
-                summary[f"{kind}_et{e_t:g}"] = {
-                    "T": spread([x["T_mean"] for x in sel]),
-                    "T_std_in_time": spread([x["T_std_in_time"] for x in sel]),
-                    "f_d3_pass": [x["spectrum"]["f_d3_passes"] for x in sel],
-                    "period": [x["spectrum"]["period"] for x in sel],
-                    "seeds": [x["seed"] for x in sel],
-                }
+                summary[f"{kind}_et{e_t:g}"] = summarise(sel)
+        for kind in VARIANTS:
+            summary[f"{kind}_et1"] = summarise(select(kind, 1.0))
         dry, wet = summary["dry_et1"]["T"], summary["wet_et1"]["T"]
         ratio = dry["mean"] / wet["mean"]
         # Spread of the ratio from the seed-to-seed standard errors (first order).
@@ -199,6 +213,17 @@ def markdown(doc: dict, args) -> str:
         r = d["T"]["mean"] / w["T"]["mean"] if w["T"]["n"] else math.nan
         lines.append(f"| {e_t:g} | {_pm(d['T'])} | {_pm(w['T'])} | {r:.3f} |"
                      f" {d['f_d3_pass']} | {w['f_d3_pass']} |")
+    lines += [
+        "",
+        "## Model variants (e_t = 1)",
+        "",
+        "| variant | T~ | periods | f_d/3 passes |",
+        "|---|---|---|---|",
+    ]
+    for kind, label in (("wet_two_body", "wet, two-body Stokes number for pairs (St_pp = 2 St)"),
+                        ("plastic", "e = 0 for every impact (paper: 'extremely large St_c')")):
+        v = s[f"{kind}_et1"]
+        lines.append(f"| {label} | {_pm(v['T'])} | {v['period']} | {v['f_d3_pass']} |")
     lines += ["", ("Spread: sample standard deviation over seeds (ddof = 1); the ratio's ± is"
                    " the first-order propagation of the standard errors of the two means."), ""]
     if doc["mode"] == "quick":

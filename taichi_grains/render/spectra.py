@@ -74,7 +74,8 @@ def render_spectra(spectra: Sequence[tuple[np.ndarray, np.ndarray]], path: str |
         freqs, power = spectra[inset_index]
         centre = drive_frequency / inset_n
         fit = inset_fit or fit_gaussian_peak(freqs, power, centre, half_window)
-        inset = ax.inset_axes([0.56, 0.55, 0.4, 0.38])
+        # Between f_d/2 and f_d, clear of the f_d marker on the right.
+        inset = ax.inset_axes([0.3, 0.55, 0.36, 0.38])
         df = freqs[1] - freqs[0] if freqs.shape[0] > 1 else half_window
         view = max(half_window, 3 * df)  # show a few bins even for a coarse spectrum
         near = (freqs >= centre - view) & (freqs <= centre + view)

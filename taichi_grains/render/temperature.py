@@ -57,7 +57,7 @@ def render_temperature(time, series: Sequence[np.ndarray], path: str | os.PathLi
         means[str(label)] = {"mean": mean, "std": std}
         top = max(top, float(np.nanmax(s)) if np.any(np.isfinite(s)) else 0.0)
         ax.plot(t, s, lw=0.6, color=colour, label=f"{label}: mean {mean:.3f}, std {std:.3f}")
-        ax.axhline(mean, color=colour, ls="--", lw=1.2)
+        ax.axhline(mean, color=colour, ls="--", lw=1.4, zorder=5)
     ax.set_xlabel("t [s]")
     ax.set_ylabel(r"$\tilde T = \bar T / v_0^2$ [-]")
     ax.set_ylim(0, 1.4 * top if top > 0 else 1.0)  # room for the legend above the data
