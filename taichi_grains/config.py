@@ -30,6 +30,10 @@ from .laws import (
     law_to_dict,
 )
 
+# Bumped whenever a change of the engine changes trajectories; recorded in every output, and a
+# sweep refuses to resume across it (its finished points would no longer match new ones).
+ENGINE_REVISION = 3
+
 OVERLAP_CORRECTIONS = ("backoff", "push")
 PRECISIONS = ("f64", "f32")
 PLACEMENTS = ("random", "lattice")
@@ -313,6 +317,7 @@ class SimulationConfig:
     def resolved(self) -> dict:
         """Values derived from the fields that a run actually used (recorded with every output)."""
         return {
+            "engine_revision": ENGINE_REVISION,
             "time_step": self.time_step,
             "steps_per_frame": self.steps_per_frame,
             "rest_velocity": self.resolved_rest_velocity,

@@ -45,7 +45,7 @@ from collections.abc import Callable, Mapping, Sequence
 
 import numpy as np
 
-from .config import SimulationConfig
+from .config import ENGINE_REVISION, SimulationConfig
 from .errors import ConfigError
 from .laws import LAW_CLASSES, law_from_dict, law_to_dict
 from .trajectory import atomic_write
@@ -303,6 +303,7 @@ def _series_path(stem: str, index: int) -> str:
 
 def _meta(base: SimulationConfig, grid: Mapping, options: Mapping) -> dict:
     return {"base_config": base.to_dict(),
+            "engine_revision": ENGINE_REVISION,
             # A list of pairs: the key order (the product's order) survives sort_keys.
             "grid": [[k, [_encode_value(v) for v in vals]] for k, vals in grid.items()],
             "options": dict(options)}
@@ -329,6 +330,9 @@ def _check_resume(stem: str, meta: dict, old: dict) -> None:
         if meta["options"].get(key) != old["options"].get(key):
             changes.append(f"option {key}: {old['options'].get(key)!r} ->"
                            f" {meta['options'].get(key)!r}")
+    if meta.get("engine_revision") != old.get("engine_revision"):
+        changes.append(f"engine_revision: {old.get('engine_revision')!r} ->"
+                       f" {meta.get('engine_revision')!r} (the engine changed)")
     if changes:
         raise ConfigError(
             f"sweep(out={stem!r}) already holds a different sweep, so resuming would mix results:"

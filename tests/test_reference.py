@@ -73,7 +73,7 @@ def test_takeoff_phase_closed_form_and_error():
         takeoff_phase(0.5)
 
 
-# ----------------------------------------------------------------------------- V5: take-off, flights
+# ------------------------------------------------------------------------ V5: take-off, flights
 V5_TABLE = [  # Gamma, take-off [deg], flight [T], landing [deg], impact speed [v0]  (§4.2)
     (1.5, 41.810, 0.56758, 246.139, 1.228),
     (2.5, 23.578, 0.85731, 332.210, 2.123),

@@ -12,7 +12,8 @@ summed over **all** velocity components (v_x and v_z). In 2D this is 2 T_kin / m
 per-component kinetic temperature that the hard-disk kinetic theory (PHYSICS.md §5) uses, so it
 is *not* that quantity. The mean over strips is T_bar = (1/N_c') sum_j T_j, unweighted, over the
 N_c' strips holding at least ``min_count`` (default 2) particles; the paper does not say how it
-treats strips with fewer. The rescaled temperature is T~ = T_bar / v0^2 with v0 = Gamma g / (2 pi f).
+treats strips with fewer. The rescaled temperature is T~ = T_bar / v0^2 with
+v0 = Gamma g / (2 pi f).
 The paper reports its steady-state time mean, T~_wet = 0.039 and T~_dry = 0.061 at the Fig. 1
 point.
 

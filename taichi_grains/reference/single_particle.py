@@ -544,7 +544,8 @@ def simulate_ball(
         u_cur = (0.0 if v0 is None else v0) / speed
         if z_cur < -1e-12 or (free_z is not None and z_cur > free_z + 1e-12):
             raise ValueError(f"z0 = {z0!r} m is outside the container at t = 0 "
-                             f"([{0.5 * diameter:g}, {height - 0.5 * diameter if height else 'inf'}]"
+                             f"([{0.5 * diameter:g},"
+                             f" {height - 0.5 * diameter if height else 'inf'}]"
                              " m).")
         if z_cur <= 0.0 and u_cur <= gamma:
             # On the bottom and not moving away from it: an impact at t = 0.

@@ -1,0 +1,155 @@
+"""Paper Fig. 3: stability diagram of the wet layer in the (f, Gamma) plane.
+
+Runs a resumable ``tg.sweep`` over f and Gamma (wet law St_c = 40, e_inf = 0.91, N = 700, 7 s,
+the paper's container), classifies every point by the spectral period-n criterion
+(``analysis.classify_period``: period 2 = doubling, 3 = tripling) and shades the regions, marks
+the lowest Gamma of each regime per f, and overlays the completely inelastic single particle
+(``reference.single_particle.orbit_period``) with the free height of the layer (PHYSICS.md §4.3).
+
+Default (full) grid: f = 30, 40, ..., 90 Hz (7 values) x Gamma = 5, 7.5, ..., 40 (15 values) =
+105 points. Cost estimate: a 7 s wet point is 0.7-1.6 M steps (dt shrinks as v0 = Gamma g / 2 pi f
+grows), ~32 us/step at N = 700 on one core, i.e. ~25-50 s per point; 105 points on 2 cores is
+therefore roughly 25-40 min (the script prints its own step-count estimate before it starts).
+Gamma steps of 2.5 resolve the tripling band edges to +-1.25; finer steps double the cost.
+
+``--quick``: 2 x 3 points, N = 100 in a 50 d wide container, 0.5 s, transient 0.2 s (< 60 s).
+
+Outputs (in ``--out``, default ``renders/``): ``fig3_stability[_quick].csv/.npz`` (the sweep
+table; rerunning resumes it), ``..._single_particle.npz`` and ``fig3_stability[_quick].png``.
+
+    python scenes/fig3_stability_diagram.py [--quick] [--out DIR] [--batch-size B]
+                                            [--dask SCHEDULER_ADDRESS]
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import sys
+import time
+
+import numpy as np
+
+import taichi_grains as tg
+from taichi_grains.laws import ConstantRestitution
+from taichi_grains.reference import lid_touch_estimate, orbit_period
+from taichi_grains.render.diagram import stability_diagram
+from taichi_grains.render.metadata import save_figure
+from taichi_grains.sweep import period_bands
+from taichi_grains.trajectory import atomic_write
+
+D = 0.8e-3
+
+FULL = {"frequency": [30.0, 40.0, 50.0, 60.0, 70.0, 80.0, 90.0],
+        "gamma": [5.0 + 2.5 * k for k in range(15)]}
+QUICK = {"frequency": [40.0, 70.0], "gamma": [10.0, 20.0, 30.0]}
+
+
+def free_height(config: tg.SimulationConfig) -> float:
+    """h = L_z - d - layer thickness, the room the layer's top has to fly [m] (PHYSICS.md §4.3).
+
+    The layer is N d / L_x close-packed rows, (rows - 1) sqrt(3)/2 d thick between the centres of
+    the bottom and top rows; N = 700 in 200 d gives h = 10.83 d (PHYSICS.md: 10.8 d).
+    """
+    rows = config.n_particles * config.diameter / config.width
+    thickness = max(rows - 1.0, 0.0) * math.sqrt(3.0) / 2.0 * config.diameter
+    return config.height - config.diameter - thickness
+
+
+def single_particle_map(frequencies, gammas, h, quick: bool) -> dict:
+    """orbit_period (P) of the completely inelastic ball with the lid at free height h."""
+    law = ConstantRestitution(0.0)
+    kw = {"n_transient": 40, "n_measure": 24} if quick else {}
+    period = np.zeros((len(frequencies), len(gammas)), dtype=int)
+    lid = np.zeros_like(period, dtype=bool)
+    for i, f in enumerate(frequencies):
+        for j, g in enumerate(gammas):
+            r = orbit_period(f, g, law=law, free_height=h, **kw)
+            period[i, j] = r.period or 0
+            lid[i, j] = r.lid_contact
+    return {"frequency": np.asarray(frequencies, float), "gamma": np.asarray(gammas, float),
+            "period": period, "lid_contact": lid, "free_height": np.array(h)}
+
+
+def estimate_seconds(configs, us_per_step: float, cores: int) -> float:
+    steps = sum(c.steps_per_frame * (c.n_frames - 1) * c.n_particles / 700 for c in configs)
+    return steps * us_per_step * 1e-6 / cores
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--quick", action="store_true", help="2 x 3 points, N = 100, 0.5 s")
+    parser.add_argument("--out", default="renders", help="output folder")
+    parser.add_argument("--batch-size", type=int, default=None,
+                        help="systems per engine (default: CPU cores)")
+    parser.add_argument("--dask", default=None, help="dask.distributed scheduler address")
+    parser.add_argument("--frequency", type=float, nargs="+", default=None,
+                        help="override the f grid [Hz] (use a new --name: a sweep resumes only"
+                             " with its own grid)")
+    parser.add_argument("--gamma", type=float, nargs="+", default=None,
+                        help="override the Gamma grid")
+    parser.add_argument("--name", default=None, help="output name (default fig3_stability)")
+    args = parser.parse_args(argv)
+
+    if args.quick:
+        base = tg.SimulationConfig(n_particles=100, width=50 * D, duration=0.5)
+        grid, transient, name = QUICK, 0.2, "fig3_stability_quick"
+        model_gammas = np.arange(5.0, 40.01, 5.0)
+    else:
+        base = tg.SimulationConfig()  # the paper's wet scene: N = 700, 200 d x 14 d, 7 s
+        grid, transient, name = FULL, None, "fig3_stability"
+        model_gammas = np.arange(5.0, 40.01, 1.0)
+    grid = {"frequency": args.frequency or grid["frequency"], "gamma": args.gamma or grid["gamma"]}
+    name = args.name or name
+    out = os.path.join(args.out, name)
+    cores = os.cpu_count() or 1
+    configs = [base.replace(frequency=f, gamma=g) for g in grid["gamma"]
+               for f in grid["frequency"]]
+    minutes = estimate_seconds(configs, 32.0, cores) / 60
+    print(f"{name}: {len(configs)} points, estimated {minutes:.1f}"
+          f" min of engine time on {cores} cores (32 us/step at N = 700, wet)", flush=True)
+
+    executor = None
+    if args.dask:
+        from dask.distributed import Client
+
+        executor = Client(args.dask)
+    t0 = time.perf_counter()
+    batch = args.batch_size
+    if batch is None and args.quick:  # one engine for all points: fewer setups
+        batch = len(configs)
+    result = tg.sweep(base, out=out, executor=executor, batch_size=batch,
+                      progress=True, transient=transient, gamma=grid["gamma"],
+                      frequency=grid["frequency"])
+    sweep_s = time.perf_counter() - t0
+    print(f"sweep: {len(result.rows)} points in {sweep_s:.1f} s"
+          f" ({len(result.rows) / max(sweep_s, 1e-9) * 3600:.0f} points/hour this session)")
+
+    h = free_height(base)
+    t1 = time.perf_counter()
+    model = single_particle_map(grid["frequency"], model_gammas, h, args.quick)
+    atomic_write(out + "_single_particle.npz", lambda fh: np.savez(fh, **model))
+    print(f"single-particle map ({model['period'].size} orbits, h = {h / D:.2f} d):"
+          f" {time.perf_counter() - t1:.1f} s")
+    fs = np.linspace(min(grid["frequency"]), max(grid["frequency"]), 50)
+    lid = {"frequency": fs, "gamma": [lid_touch_estimate(f, h) - 1.0 for f in fs]}
+    fig = stability_diagram(result.rows, model=model, lid_touch=lid,
+                            title=f"wet, N = {base.n_particles}, {base.duration:g} s;"
+                                  f" single particle h = {h / D:.2f} d")
+    save_figure(fig, out + ".png", sources=base, labels=["base config"],
+                extra={"sweep": out + ".npz", "grid": grid, "single_particle_h": h})
+
+    for period in (2, 3):
+        bands = period_bands(result, "frequency", "gamma", period=period)
+        print(f"period {period} (simulated) per f: " + ", ".join(
+            f"{f:g} Hz: {b['values'] or '-'}" for f, b in bands.items()))
+    for i, f in enumerate(model["frequency"]):
+        g3 = model["gamma"][model["period"][i] == 3]
+        print(f"single particle f = {f:g} Hz: period 3 at Gamma = {list(np.round(g3, 2))}")
+    print(f"wrote {out}.csv, {out}.npz, {out}.png")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
