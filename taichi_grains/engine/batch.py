@@ -179,8 +179,6 @@ class BatchEngine:
         r = 0.5 * d
         Lx = self.width
         Lz = self.height
-        half_Lx = 0.5 * Lx
-        half_Lz = 0.5 * Lz
         NR = self.n_rows
         row_h = Lz / NR
         reach = d * (1.0 + SKIN)
@@ -198,37 +196,39 @@ class BatchEngine:
             counters[b, k] = counters[b, k] + v
 
         @ti.func
+        def wrap(v, period):
+            # Back into [0, period); a step moves far less than one period.
+            if v >= period:
+                v -= period
+            elif v < 0.0:
+                v += period
+            return v
+
+        @ti.func
+        def min_image(dv, period):
+            if dv > 0.5 * period:
+                dv -= period
+            elif dv < -0.5 * period:
+                dv += period
+            return dv
+
+        @ti.func
         def wrap_x(xv):
-            if xv >= Lx:
-                xv -= Lx
-            elif xv < 0.0:
-                xv += Lx
-            return xv
+            return wrap(xv, Lx)
+
+        @ti.func
+        def wrap_z(zv):
+            return wrap(zv, Lz)
 
         @ti.func
         def min_image_x(dx):
-            if dx > half_Lx:
-                dx -= Lx
-            elif dx < -half_Lx:
-                dx += Lx
-            return dx
+            return min_image(dx, Lx)
 
         @ti.func
         def min_image_z(dz):
             if ti.static(PZ):
-                if dz > half_Lz:
-                    dz -= Lz
-                elif dz < -half_Lz:
-                    dz += Lz
+                dz = min_image(dz, Lz)
             return dz
-
-        @ti.func
-        def wrap_z(zv):
-            if zv >= Lz:
-                zv -= Lz
-            elif zv < 0.0:
-                zv += Lz
-            return zv
 
         @ti.func
         def container_z(b, t):
@@ -308,17 +308,8 @@ class BatchEngine:
 
         @ti.func
         def collide_pair(b, p, q, dt, e_t, v_rest, kind, a0, a1, a2, backoff):
-            dx = ti.cast(x[b, p] - x[b, q], ti.f64)
-            if dx > half_Lx:
-                dx -= Lx
-            elif dx < -half_Lx:
-                dx += Lx
-            dz = ti.cast(z[b, p] - z[b, q], ti.f64)
-            if ti.static(PZ):
-                if dz > half_Lz:
-                    dz -= Lz
-                elif dz < -half_Lz:
-                    dz += Lz
+            dx = min_image_x(ti.cast(x[b, p] - x[b, q], ti.f64))
+            dz = min_image_z(ti.cast(z[b, p] - z[b, q], ti.f64))
             r2 = dx * dx + dz * dz
             if r2 < d2:
                 dist = ti.sqrt(r2)
