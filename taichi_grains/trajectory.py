@@ -6,6 +6,7 @@ atomically (a temporary file renamed into place) so an interrupted save never le
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import tempfile
@@ -18,16 +19,23 @@ from .config import SimulationConfig
 FORMAT_VERSION = 1
 
 
-def atomic_write(path: str | os.PathLike, write) -> None:
-    """Call ``write(file_object)`` on a temporary file next to ``path``, then rename it there."""
+@contextlib.contextmanager
+def atomic_path(path: str | os.PathLike, suffix: str | None = None):
+    """Yield a temporary file name next to ``path``; rename it onto ``path`` when the block ends
+    without an error (removing it otherwise), so a reader never sees a half-written file.
+
+    ``suffix`` (default: the extension of ``path``) lets writers that pick a format from the
+    file name (imageio, gsd) see the right one.
+    """
     path = os.fspath(path)
     directory = os.path.dirname(os.path.abspath(path))
     os.makedirs(directory, exist_ok=True)
-    suffix = os.path.splitext(path)[1]
+    if suffix is None:
+        suffix = os.path.splitext(path)[1]
     fd, tmp = tempfile.mkstemp(dir=directory, prefix=".tmp-", suffix=suffix)
+    os.close(fd)
     try:
-        with os.fdopen(fd, "wb") as handle:
-            write(handle)
+        yield tmp
         # mkstemp creates mode 0600; give the file the permissions a plain open() would.
         umask = os.umask(0)
         os.umask(umask)
@@ -37,6 +45,12 @@ def atomic_write(path: str | os.PathLike, write) -> None:
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
+
+
+def atomic_write(path: str | os.PathLike, write) -> None:
+    """Call ``write(file_object)`` on a temporary file next to ``path``, then rename it there."""
+    with atomic_path(path) as tmp, open(tmp, "wb") as handle:
+        write(handle)
 
 
 @dataclass

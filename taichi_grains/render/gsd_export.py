@@ -20,12 +20,11 @@ All lengths stay in SI (metres). GSD stores float32.
 from __future__ import annotations
 
 import os
-import tempfile
 
 import numpy as np
 
-from ..trajectory import Trajectory
-from .metadata import apply_umask, provenance, provenance_json, write_sidecar
+from ..trajectory import Trajectory, atomic_path
+from .metadata import provenance, provenance_json, write_sidecar
 
 
 def export_gsd(traj: Trajectory, path: str | os.PathLike, every: int = 1) -> str:
@@ -44,11 +43,7 @@ def export_gsd(traj: Trajectory, path: str | os.PathLike, every: int = 1) -> str
     blob = np.frombuffer(provenance_json(doc).encode(), dtype=np.uint8)
     container_v = traj.container_velocity
     path = os.fspath(path)
-    directory = os.path.dirname(os.path.abspath(path))
-    os.makedirs(directory, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=directory, prefix=".tmp-", suffix=".gsd")
-    os.close(fd)
-    try:
+    with atomic_path(path, suffix=".gsd") as tmp:
         with gsd.hoomd.open(tmp, mode="w") as handle:
             for k in range(0, traj.n_frames, int(every)):
                 frame = gsd.hoomd.Frame()
@@ -76,11 +71,5 @@ def export_gsd(traj: Trajectory, path: str | os.PathLike, every: int = 1) -> str
                 if k == 0:
                     frame.log["taichi_grains/config_json"] = blob
                 handle.append(frame)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    apply_umask(path)
     write_sidecar(path, doc)
     return path

@@ -81,20 +81,9 @@ def provenance_json(doc: Mapping) -> str:
     return json.dumps(doc, sort_keys=True, default=str)
 
 
-def apply_umask(path: str | os.PathLike) -> None:
-    """Give a file written through a temporary file the usual mode, 0o666 less the umask.
-
-    ``tempfile.mkstemp`` (used by ``atomic_write``) creates files readable by the owner only.
-    """
-    mask = os.umask(0)
-    os.umask(mask)
-    os.chmod(path, 0o666 & ~mask)
-
-
 def write_bytes(path: str | os.PathLike, data: bytes) -> None:
     """Write ``data`` to ``path`` atomically, with the usual file mode."""
     atomic_write(path, lambda handle: handle.write(data))
-    apply_umask(path)
 
 
 def sidecar_path(path: str | os.PathLike) -> str:

@@ -18,14 +18,13 @@ from __future__ import annotations
 
 import math
 import os
-import tempfile
 import warnings
 
 import numpy as np
 
-from ..trajectory import Trajectory
+from ..trajectory import Trajectory, atomic_path
 from ._common import scene_of
-from .metadata import apply_umask, provenance, provenance_json, write_sidecar
+from .metadata import provenance, provenance_json, write_sidecar
 
 PARTICLE_RGB = (31, 119, 180)
 WALL_RGB = (40, 40, 40)
@@ -165,32 +164,18 @@ def render_video(source, path: str | os.PathLike, fps: float = 30.0, every: int 
         "kind": "video", "fps": fps, "every": int(every), "start": indices.start,
         "stop": indices.stop, "n_video_frames": len(indices),
         "image_size": [raster.width_px, raster.height_px]})
-    directory = os.path.dirname(os.path.abspath(path))
-    os.makedirs(directory, exist_ok=True)
     root, suffix = os.path.splitext(path)
     written = path
     if suffix.lower() != ".gif":
-        fd, tmp = tempfile.mkstemp(dir=directory, prefix=".tmp-", suffix=suffix or ".mp4")
-        os.close(fd)
         try:
-            _write_mp4(tmp, frames(), fps, provenance_json({"configs": doc["configs"]}))
-            os.replace(tmp, path)
+            with atomic_path(path, suffix=suffix or ".mp4") as tmp:
+                _write_mp4(tmp, frames(), fps, provenance_json({"configs": doc["configs"]}))
         except (OSError, RuntimeError, ValueError, ImportError) as exc:  # ffmpeg failed
-            if os.path.exists(tmp):
-                os.unlink(tmp)
             written = root + ".gif"
             warnings.warn(f"writing {path} with ffmpeg failed ({exc}); writing {written}"
                           " instead.", RuntimeWarning, stacklevel=2)
     if written.lower().endswith(".gif"):
-        fd, tmp = tempfile.mkstemp(dir=directory, prefix=".tmp-", suffix=".gif")
-        os.close(fd)
-        try:
+        with atomic_path(written) as tmp:
             _write_gif(tmp, frames(), fps)
-            os.replace(tmp, written)
-        except BaseException:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
-            raise
-    apply_umask(written)
     write_sidecar(written, doc)
     return written
