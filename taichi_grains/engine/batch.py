@@ -16,13 +16,13 @@ One time step of one system (PHYSICS.md §6; paper, Methods):
    relative to the moving wall (§2.2), v' = v - (1 + e_n) u_n n - (1 - e_t) u_t;
 4. checks: NaN, a particle outside the container, a particle moving > 0.25 d per step.
 
-Overlap correction. ``backoff``: a colliding pair (or particle and wall) is moved back along its
-pre-impact relative path to the time of contact tau (exact for a pair: the relative motion is
-linear under uniform gravity, PHYSICS.md §6.2) and forward with the new velocities, i.e.
-r += (v' - v) tau. For e = 1 this is the exact reflection, so no energy is created (a wall clamp
-would lift the particle against gravity). ``push``: no back-off. In both modes any residual
-overlap is removed by moving both partners apart by half the overlap along n (equal masses, so
-the centre of mass and the potential energy are unchanged) and by clamping to the walls.
+Overlap correction. ``backoff``: colliding bodies go back along their pre-impact relative path
+to the contact time tau and forward with the new velocities: r += (v' - v) tau for a pair (linear
+relative motion under uniform gravity, PHYSICS.md §6.2), a parabola with g and the wall's
+acceleration for a wall, where e is taken at the impact speed. For e = 1 this is the exact
+reflection, so no energy is created (a clamp would lift the particle against gravity). ``push``:
+no back-off. In both modes a residual overlap is removed by moving both partners apart by half
+the overlap along n (centre of mass and potential energy unchanged) and by clamping to walls.
 
 Rest rule: impacts slower than ``v_rest`` get e = 0 (PHYSICS.md finding 2).
 
@@ -566,7 +566,7 @@ class BatchEngine:
         B, NM = self.B, self.NM
         pos = np.zeros((B, NM, 2))
         vel = np.zeros((B, NM, 2))
-        # Unused slots sit far apart so they never matter (they are never visited anyway).
+        # Slots beyond a system's n stay zero; no loop visits them.
         params = np.zeros((B, len(PARAM_NAMES)))
         iparams = np.zeros((B, len(IPARAM_NAMES)), dtype=np.int32)
         frames = np.zeros(B, dtype=np.int32)
