@@ -32,7 +32,10 @@ from .laws import (
 
 # Bumped whenever a change of the engine changes trajectories; recorded in every output, and a
 # sweep refuses to resume across it (its finished points would no longer match new ones).
-ENGINE_REVISION = 3
+# 3 -> 4: round-off-level changes for speed (one reciprocal for the contact normal, the
+# approach test on g . dr, no residual push below 64 eps d^2 after a back-off, the rebuild
+# shift predicted from the last step); the physics is unchanged (README, "Engine revisions").
+ENGINE_REVISION = 4
 
 OVERLAP_CORRECTIONS = ("backoff", "push")
 PRECISIONS = ("f64", "f32")

@@ -143,6 +143,7 @@ def test_neighbour_list_matches_brute_force():
     from taichi_grains.engine.batch import SKIN
     from taichi_grains.placement import initial_state
 
+    tg.init()
     c = tg.SimulationConfig(duration=0.02, restitution=tg.DryRestitution())
     pos, vel = initial_state(c)
     eng = BatchEngine(1, c.n_particles, diameter=c.diameter, width=c.width, height=c.height,
@@ -158,6 +159,39 @@ def test_neighbour_list_matches_brute_force():
     listed = {tuple(sorted(p)) for p in pairs.tolist()}
     assert len(listed) == len(pairs)  # no pair listed twice
     assert listed == brute
+
+
+@pytest.mark.parametrize("law", [tg.WetRestitution(), tg.DryRestitution()])
+def test_verlet_list_between_builds_misses_no_contact(law):
+    """Frame by frame through a fall and a plate impact: every pair closer than d is listed.
+
+    Between builds the list is only as good as the rebuild criterion (two largest deviations
+    from the predicted mean displacement, PHYSICS.md §6.3); a missed contact would show as an
+    unlisted pair closer than d.
+    """
+    from taichi_grains import driver
+    from taichi_grains.engine import BatchEngine
+    from taichi_grains.placement import initial_state
+
+    tg.init()
+    c = tg.SimulationConfig(duration=0.06, restitution=law)
+    pos, vel = initial_state(c)
+    eng = BatchEngine(1, c.n_particles, diameter=c.diameter, width=c.width, height=c.height,
+                      periodic_z=False, precision="f64", chunk_frames=1)
+    eng.load([driver._system_parameters(c, pos, vel)])
+    for _ in range(c.n_frames):
+        eng.advance(1)
+        state, _ = eng.state()
+        listed = {tuple(sorted(p)) for p in eng.current_pairs(0).tolist()}
+        dist = periodic_distances(state[0], c.width)
+        i, j = np.nonzero(np.triu(dist < (1 - 1e-9) * c.diameter, k=1))
+        close = set(zip(i.tolist(), j.tolist()))
+        assert close <= listed, f"unlisted contacts: {sorted(close - listed)[:5]}"
+    counters = eng.counter_values()[0]
+    eng.free()
+    # Enough impacts and rebuilds for the check to bite (a rebuild threshold of 3 x the skin
+    # fails it, dry and wet).
+    assert counters["pair_collisions"] > 1000 and counters["list_rebuilds"] > 10
 
 
 @pytest.mark.parametrize("gamma,phase_deg", [(2.5, 23.578), (5.5, 10.476), (8.5, 6.756)])

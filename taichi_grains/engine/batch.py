@@ -6,7 +6,8 @@ One time step of one system (PHYSICS.md §6; paper, Methods):
 2. a Verlet pair list (pairs closer than (1 + SKIN) d) built by sweep and prune along x
    (particles kept sorted by x, O(N) per build) and ordered bottom row first (rows of
    (1 + SKIN) d in the container frame, then x); rebuilt once the two largest displacements
-   relative to the mean since the last build add up to SKIN d, so no contact can be missed;
+   since the last build, relative to a common shift (the mean displacement, predicted from the
+   last step), add up to SKIN d, so no contact can be missed;
 3. ``n_sweeps`` Gauss-Seidel sweeps over the listed pairs in list order, each
    overlapping and approaching pair gets the binary impulse of PHYSICS.md §2.1,
 
@@ -22,7 +23,8 @@ relative motion under uniform gravity, PHYSICS.md §6.2), a parabola with g and 
 acceleration for a wall, where e is taken at the impact speed. For e = 1 this is the exact
 reflection, so no energy is created (a clamp would lift the particle against gravity). ``push``:
 no back-off. In both modes a residual overlap is removed by moving both partners apart by half
-the overlap along n (centre of mass and potential energy unchanged) and by clamping to walls.
+the overlap along n (centre of mass and potential energy unchanged) and by clamping to walls;
+pair overlaps below 64 eps d^2 in r^2 (f64 round-off, e.g. right after a back-off) are left alone.
 
 Rest rule: impacts slower than ``v_rest`` get e = 0 (PHYSICS.md finding 2).
 
@@ -140,10 +142,18 @@ class BatchEngine:
         self.pair_q = field(ti.i32, (B, self.PM))
         self.n_pairs = vector(ti.i32, B)
         self.x_order = field(ti.i32, (B, NM))
+        self.xs = field(self.real, (B, NM))  # x and z in x order, refreshed at each build
+        self.zs = field(self.real, (B, NM))
         self.row_start = field(ti.i32, (B, self.n_rows + 1))
-        self.scratch_p = field(ti.i32, (B, self.PM))
-        self.scratch_q = field(ti.i32, (B, self.PM))
-        self.scratch_row = field(ti.i32, (B, self.PM))
+        self.row_of = field(ti.i32, (B, NM))  # row of each particle at the last build
+        # One slot more than the list: the branch-free compaction parks rejected candidates
+        # (and any overflow) there.
+        self.scratch_p = field(ti.i32, (B, self.PM + 1))
+        self.scratch_q = field(ti.i32, (B, self.PM + 1))
+        self.scratch_row = field(ti.i32, (B, self.PM + 1))
+        # Mean displacement since the last build and mean velocity after the last step [m], [m/s].
+        self.mean_shift = field(ti.f64, (B, 2))
+        self.mean_v = field(ti.f64, (B, 2))
         self.params = field(ti.f64, (B, len(PARAM_NAMES)))
         self.iparams = field(ti.i32, (B, len(IPARAM_NAMES)))
         self.counters = field(ti.f64, (B, len(COUNTER_NAMES)))
@@ -162,7 +172,9 @@ class BatchEngine:
     def _build_kernels(self):
         real, rec = self.real, self.rec
         x, z, vx, vz = self.x, self.z, self.vx, self.vz
-        x_order, row_start = self.x_order, self.row_start
+        x_order, row_start, xs, zs = self.x_order, self.row_start, self.xs, self.zs
+        row_of = self.row_of
+        mean_shift, mean_v = self.mean_shift, self.mean_v
         scratch_p, scratch_q, scratch_row = self.scratch_p, self.scratch_q, self.scratch_row
         x0, z0, pair_p, pair_q, n_pairs = self.x0, self.z0, self.pair_p, self.pair_q, self.n_pairs
         PM = self.PM
@@ -176,6 +188,7 @@ class BatchEngine:
 
         d = self.diameter
         d2 = d * d
+        push_tol = 64.0 * np.finfo(np.float64).eps * d2  # [m^2], ~1e-14 d^2
         r = 0.5 * d
         Lx = self.width
         Lz = self.height
@@ -244,26 +257,39 @@ class BatchEngine:
             # Sweep and prune along x: keep the particles sorted by x (insertion sort, O(N) on
             # the nearly sorted order of the last build; ties keep their order), then each
             # particle meets only those within (1 + SKIN) d ahead of it, wrapping at x = L_x.
+            # The sort and the scan read contiguous sorted copies (xs, zs) of the coordinates:
+            # indirect loads x[x_order[k]] in the inner loops cost more than the comparisons.
             if n_pairs[b] < 0:
                 for i in range(n):
                     x_order[b, i] = i
+            for a in range(n):
+                xs[b, a] = x[b, x_order[b, a]]
             for a in range(1, n):
                 key = x_order[b, a]
-                xk = x[b, key]
+                xk = xs[b, a]
                 j = a - 1
-                while j >= 0 and x[b, x_order[b, j]] > xk:
+                while j >= 0 and xs[b, j] > xk:
                     x_order[b, j + 1] = x_order[b, j]
+                    xs[b, j + 1] = xs[b, j]
                     j -= 1
                 x_order[b, j + 1] = key
-            for r in range(NR + 1):
-                row_start[b, r] = 0
+                xs[b, j + 1] = xk
+            for a in range(n):
+                zs[b, a] = z[b, x_order[b, a]]
+            mean_shift[b, 0] = 0.0
+            mean_shift[b, 1] = 0.0
+            for i in range(n):
+                x0[b, i] = x[b, i]
+                z0[b, i] = z[b, i]
+                # Row of each particle; a pair goes into the row of its lower partner, so the
+                # list is ordered bottom row first (zw = 0 for a periodic z).
+                row = ti.cast(ti.floor((ti.cast(z[b, i], ti.f64) - zw) / row_h), ti.i32)
+                row_of[b, i] = ti.min(ti.max(row, 0), NR - 1)
             m = 0
             for a in range(n):
+                xp = ti.cast(xs[b, a], ti.f64)
+                zp = ti.cast(zs[b, a], ti.f64)
                 p = x_order[b, a]
-                xp = ti.cast(x[b, p], ti.f64)
-                zp = ti.cast(z[b, p], ti.f64)
-                x0[b, p] = x[b, p]
-                z0[b, p] = z[b, p]
                 k = a + 1
                 while k < a + n:
                     shift = 0.0
@@ -271,29 +297,31 @@ class BatchEngine:
                     if kk >= n:
                         kk -= n
                         shift = Lx
-                    q = x_order[b, kk]
-                    dx = x[b, q] + shift - xp
+                    dx = xs[b, kk] + shift - xp
                     if dx >= reach:
                         break
-                    dz = min_image_z(z[b, q] - zp)
-                    if dx * dx + dz * dz < list_r2:
-                        if m < PM:
-                            # Row of the lower partner: the list is ordered bottom row first.
-                            zl = ti.min(zp, zp + dz)
-                            row = ti.cast(ti.floor((zl - zw) / row_h), ti.i32)
-                            if ti.static(PZ):
-                                row = ti.cast(ti.floor(wrap_z(zl) / row_h), ti.i32)
-                            row = ti.min(ti.max(row, 0), NR - 1)
-                            scratch_p[b, m] = p
-                            scratch_q[b, m] = q
-                            scratch_row[b, m] = row
-                            row_start[b, row + 1] = row_start[b, row + 1] + 1
-                        m += 1
+                    dz = min_image_z(zs[b, kk] - zp)
+                    # Branch-free compaction: many candidates are hits, so a branch on the
+                    # distance would mispredict often. Each candidate is written to the next
+                    # free slot (the spare last slot, PM, takes any overflow), kept if a hit.
+                    slot = ti.min(m, PM)
+                    scratch_p[b, slot] = p
+                    scratch_q[b, slot] = x_order[b, kk]
+                    m += ti.select(dx * dx + dz * dz < list_r2, 1, 0)
                     k += 1
             if m > PM:
                 status[b] = STATUS_PAIR_OVERFLOW
                 status_value[b] = m
                 m = PM
+            for r in range(NR + 1):
+                row_start[b, r] = 0
+            for k in range(m):
+                p = scratch_p[b, k]
+                q = scratch_q[b, k]
+                dz = min_image_z(z[b, q] - z[b, p])
+                r = ti.select(dz < 0.0, row_of[b, q], row_of[b, p])
+                scratch_row[b, k] = r
+                row_start[b, r + 1] = row_start[b, r + 1] + 1
             # Counting sort of the pairs by row (stable: x order within a row).
             for r in range(NR):
                 row_start[b, r + 1] = row_start[b, r + 1] + row_start[b, r]
@@ -320,12 +348,16 @@ class BatchEngine:
                 nx_ = 0.0
                 nz_ = 1.0
                 if dist > 0.0:
-                    nx_ = dx / dist
-                    nz_ = dz / dist
+                    inv = 1.0 / dist
+                    nx_ = dx * inv
+                    nz_ = dz * inv
                 gx = ti.cast(vx[b, p] - vx[b, q], ti.f64)
                 gz = ti.cast(vz[b, p] - vz[b, q], ti.f64)
-                un = gx * nx_ + gz * nz_
-                if un < 0.0:
+                # Approaching iff g . dr < 0: the sign needs no square root, so the branch
+                # resolves early (and a pair at dr = 0 is only pushed apart, below).
+                gdr = gx * dx + gz * dz
+                if gdr < 0.0:
+                    un = ti.min(gx * nx_ + gz * nz_, 0.0)
                     vn = -un
                     e = restitution(kind, a0, a1, a2, vn)
                     if vn < v_rest:
@@ -347,8 +379,7 @@ class BatchEngine:
                         # Time since contact along the pre-impact relative path:
                         # |dr - g tau| = d, with c = |dr|^2 - d^2 < 0 (PHYSICS.md §6.2).
                         a = gx * gx + gz * gz
-                        bb = dx * gx + dz * gz
-                        tau = (bb + ti.sqrt(ti.max(bb * bb - a * (r2 - d2), 0.0))) / a
+                        tau = (gdr + ti.sqrt(ti.max(gdr * gdr - a * (r2 - d2), 0.0))) / a
                         tau = ti.min(ti.max(tau, 0.0), dt)
                         x[b, p] = ti.cast(wrap_x(x[b, p] - jx * tau), real)
                         z[b, p] = ti.cast(z[b, p] - jz * tau, real)
@@ -357,7 +388,9 @@ class BatchEngine:
                         dx -= 2.0 * jx * tau
                         dz -= 2.0 * jz * tau
                         r2 = dx * dx + dz * dz
-                if r2 < d2:
+                # After a back-off the pair is at contact up to round-off; a push of that size is
+                # noise, and testing for it exactly would be a coin flip for the branch predictor.
+                if r2 < d2 - push_tol:
                     dist = ti.sqrt(r2)
                     if dist > 0.0:
                         nx_ = dx / dist
@@ -378,91 +411,108 @@ class BatchEngine:
                              backoff)
 
         @ti.func
-        def walls(b, n, zw, vw, omega, dt, e_t, v_rest, g, kind, a0, a1, a2, backoff):
+        def wall_impact(b, i, zw, vw, omega, dt, e_t, v_rest, g, kind, a0, a1, a2, backoff):
+            # Bottom or lid impact of particle i, relative to the moving wall (PHYSICS.md §2.2).
             z_bottom = zw + r
             z_lid = zw + Lz - r
-            for i in range(n):
-                zi = ti.cast(z[b, i], ti.f64)
-                vzi = ti.cast(vz[b, i], ti.f64)
-                vxi = ti.cast(vx[b, i], ti.f64)
-                pen = z_bottom - zi
-                sign = 1.0  # wall normal, into the domain
-                z_wall = z_bottom
-                if zi - z_lid > pen:
-                    pen = zi - z_lid
-                    sign = -1.0
-                    z_wall = z_lid
-                if pen > 0.0:
-                    counters[b, C["max_wall_penetration"]] = ti.max(
-                        counters[b, C["max_wall_penetration"]], pen)
-                    un = sign * (vzi - vw)
-                    if un < 0.0:
-                        u_c = un  # normal velocity relative to the wall at the impact
-                        tau = 0.0
-                        # Relative normal acceleration of particle and wall, -g - z_w'' with
-                        # z_w'' = -omega^2 z_w: under gravity and a vibrating wall the relative
-                        # motion within the step is a parabola, not a line.
-                        acc = sign * (-g + omega * omega * zw)
-                        if backoff != 0:
-                            # Time since contact: gap(t - tau) = 0 for the gap -pen now, i.e.
-                            # acc tau^2 / 2 - un tau - pen = 0 (stable root form).
-                            disc = un * un + 2.0 * acc * pen
-                            tau = pen / -un
-                            if disc >= 0.0:
-                                tau = 2.0 * pen / (-un + ti.sqrt(disc))
-                            tau = ti.min(tau, dt)
-                            u_c = ti.min(un - acc * tau, 0.0)
-                        vn = -u_c
-                        e = restitution(kind, a0, a1, a2, vn)
-                        if vn < v_rest:
-                            e = 0.0
-                        vx_new = e_t * vxi
-                        vz_new = vzi - (1.0 + e) * un * sign
-                        if backoff != 0:
-                            # Replay the last tau with the rebound velocity: exact for a
-                            # parabolic relative path, so e = 1 creates no energy.
-                            u_end = -e * u_c + acc * tau
-                            gap = -e * u_c * tau + 0.5 * acc * tau * tau
-                            if gap < 0.0:  # lands again within the step: rests on the wall
-                                gap = 0.0
-                                u_end = ti.max(u_end, 0.0)
-                            vz_new = vw + sign * u_end
-                            zi = z_wall + sign * gap
-                            x[b, i] = ti.cast(wrap_x(x[b, i] + (vx_new - vxi) * tau), real)
-                        bump(b, C["wall_collisions"], 1.0)
-                        bump(b, C["wall_energy"], 0.5 * (
-                            vx_new * vx_new + vz_new * vz_new - vxi * vxi - vzi * vzi))
-                        vz[b, i] = ti.cast(vz_new, real)
-                        vx[b, i] = ti.cast(vx_new, real)
-                    if sign * (zi - z_wall) < 0.0:
-                        bump(b, C["correction_energy"], g * (z_wall - zi))
-                        zi = z_wall
-                    z[b, i] = ti.cast(zi, real)
+            zi = ti.cast(z[b, i], ti.f64)
+            vzi = ti.cast(vz[b, i], ti.f64)
+            vxi = ti.cast(vx[b, i], ti.f64)
+            pen = z_bottom - zi
+            sign = 1.0  # wall normal, into the domain
+            z_wall = z_bottom
+            if zi - z_lid > pen:
+                pen = zi - z_lid
+                sign = -1.0
+                z_wall = z_lid
+            if pen > 0.0:
+                counters[b, C["max_wall_penetration"]] = ti.max(
+                    counters[b, C["max_wall_penetration"]], pen)
+                un = sign * (vzi - vw)
+                if un < 0.0:
+                    u_c = un  # normal velocity relative to the wall at the impact
+                    tau = 0.0
+                    # Relative normal acceleration of particle and wall, -g - z_w'' with
+                    # z_w'' = -omega^2 z_w: under gravity and a vibrating wall the relative
+                    # motion within the step is a parabola, not a line.
+                    acc = sign * (-g + omega * omega * zw)
+                    if backoff != 0:
+                        # Time since contact: gap(t - tau) = 0 for the gap -pen now, i.e.
+                        # acc tau^2 / 2 - un tau - pen = 0 (stable root form).
+                        disc = un * un + 2.0 * acc * pen
+                        tau = pen / -un
+                        if disc >= 0.0:
+                            tau = 2.0 * pen / (-un + ti.sqrt(disc))
+                        tau = ti.min(tau, dt)
+                        u_c = ti.min(un - acc * tau, 0.0)
+                    vn = -u_c
+                    e = restitution(kind, a0, a1, a2, vn)
+                    if vn < v_rest:
+                        e = 0.0
+                    vx_new = e_t * vxi
+                    vz_new = vzi - (1.0 + e) * un * sign
+                    if backoff != 0:
+                        # Replay the last tau with the rebound velocity: exact for a
+                        # parabolic relative path, so e = 1 creates no energy.
+                        u_end = -e * u_c + acc * tau
+                        gap = -e * u_c * tau + 0.5 * acc * tau * tau
+                        if gap < 0.0:  # lands again within the step: rests on the wall
+                            gap = 0.0
+                            u_end = ti.max(u_end, 0.0)
+                        vz_new = vw + sign * u_end
+                        zi = z_wall + sign * gap
+                        x[b, i] = ti.cast(wrap_x(x[b, i] + (vx_new - vxi) * tau), real)
+                    bump(b, C["wall_collisions"], 1.0)
+                    bump(b, C["wall_energy"], 0.5 * (
+                        vx_new * vx_new + vz_new * vz_new - vxi * vxi - vzi * vzi))
+                    vz[b, i] = ti.cast(vz_new, real)
+                    vx[b, i] = ti.cast(vx_new, real)
+                if sign * (zi - z_wall) < 0.0:
+                    bump(b, C["correction_energy"], g * (z_wall - zi))
+                    zi = z_wall
+                z[b, i] = ti.cast(zi, real)
 
         @ti.func
-        def check(b, n, zw, dt):
+        def check_particle(b, i, zw, dt):
+            xi = ti.cast(x[b, i], ti.f64)
+            zi = ti.cast(z[b, i], ti.f64)
+            vxi = ti.cast(vx[b, i], ti.f64)
+            vzi = ti.cast(vz[b, i], ti.f64)
+            code = STATUS_OK
+            value = 0.0
+            outside = False
+            if ti.static(not PZ):
+                outside = zi - zw < -escape_slack or zi - zw > Lz + escape_slack
+            if not (xi == xi and zi == zi and vxi == vxi and vzi == vzi):
+                code = STATUS_NAN
+            elif outside:
+                code = STATUS_ESCAPED
+                value = zi - zw
+            elif (vxi * vxi + vzi * vzi) * dt * dt > fast2:
+                code = STATUS_TOO_FAST
+                value = ti.sqrt(vxi * vxi + vzi * vzi)
+            if code != STATUS_OK and status[b] == STATUS_OK:
+                status[b] = code
+                status_particle[b] = i
+                status_value[b] = value
+
+        @ti.func
+        def walls(b, n, zw, vw, omega, dt, e_t, v_rest, g, kind, a0, a1, a2, backoff, last):
+            # One loop over the particles: wall impacts, and on the last sweep the checks and
+            # the mean velocity that predicts the next step's mean displacement.
+            svx = 0.0
+            svz = 0.0
             for i in range(n):
-                xi = ti.cast(x[b, i], ti.f64)
-                zi = ti.cast(z[b, i], ti.f64)
-                vxi = ti.cast(vx[b, i], ti.f64)
-                vzi = ti.cast(vz[b, i], ti.f64)
-                code = STATUS_OK
-                value = 0.0
-                outside = False
                 if ti.static(not PZ):
-                    outside = zi - zw < -escape_slack or zi - zw > Lz + escape_slack
-                if not (xi == xi and zi == zi and vxi == vxi and vzi == vzi):
-                    code = STATUS_NAN
-                elif outside:
-                    code = STATUS_ESCAPED
-                    value = zi - zw
-                elif (vxi * vxi + vzi * vzi) * dt * dt > fast2:
-                    code = STATUS_TOO_FAST
-                    value = ti.sqrt(vxi * vxi + vzi * vzi)
-                if code != STATUS_OK and status[b] == STATUS_OK:
-                    status[b] = code
-                    status_particle[b] = i
-                    status_value[b] = value
+                    wall_impact(b, i, zw, vw, omega, dt, e_t, v_rest, g, kind, a0, a1, a2,
+                                backoff)
+                if last:
+                    check_particle(b, i, zw, dt)
+                    svx += vx[b, i]
+                    svz += vz[b, i]
+            if last:
+                mean_v[b, 0] = svx / n
+                mean_v[b, 1] = svz / n
 
         @ti.func
         def step(b):
@@ -474,11 +524,17 @@ class BatchEngine:
             backoff = iparams[b, IP["backoff"]]
             drop = 0.5 * g * dt * dt
             # A common shift s of all particles changes no pair distance, so the distance of a
-            # pair can have shrunk by at most |dr_i - s| + |dr_j - s| since the last build:
-            # rebuild once the two largest such deviations add up to the skin. With s the mean
-            # displacement, the layer's collective flight and impact cost no rebuilds.
-            sx = 0.0
-            sz = 0.0
+            # pair can have shrunk by at most |dr_i - s| + |dr_j - s| since the last build, for
+            # any s: rebuild once the two largest such deviations add up to the skin. s is the
+            # mean displacement since the build, predicted from the last step's mean and mean
+            # velocity (one pass instead of two), so the layer's collective flight and impacts
+            # cost no rebuilds.
+            sx = mean_shift[b, 0] + mean_v[b, 0] * dt
+            sz = mean_shift[b, 1] + mean_v[b, 1] * dt - drop
+            tx = 0.0
+            tz = 0.0
+            first2 = 0.0
+            second2 = 0.0
             for i in range(n):
                 xi = wrap_x(x[b, i] + vx[b, i] * dt)
                 zi = z[b, i] + vz[b, i] * dt - drop
@@ -487,15 +543,12 @@ class BatchEngine:
                 x[b, i] = ti.cast(xi, real)
                 z[b, i] = ti.cast(zi, real)
                 vz[b, i] = ti.cast(vz[b, i] - g * dt, real)
-                sx += min_image_x(xi - x0[b, i])
-                sz += min_image_z(zi - z0[b, i])
-            sx /= n
-            sz /= n
-            first2 = 0.0
-            second2 = 0.0
-            for i in range(n):
-                mx = min_image_x(x[b, i] - x0[b, i]) - sx
-                mz = min_image_z(z[b, i] - z0[b, i]) - sz
+                dxi = min_image_x(xi - x0[b, i])
+                dzi = min_image_z(zi - z0[b, i])
+                tx += dxi
+                tz += dzi
+                mx = dxi - sx
+                mz = dzi - sz
                 m2 = mx * mx + mz * mz
                 if m2 > second2:
                     if m2 > first2:
@@ -503,6 +556,8 @@ class BatchEngine:
                         first2 = m2
                     else:
                         second2 = m2
+            mean_shift[b, 0] = tx / n
+            mean_shift[b, 1] = tz / n
             step_count[b] = step_count[b] + 1
             t = ti.cast(step_count[b], ti.f64) * dt
             zw = 0.0
@@ -512,15 +567,15 @@ class BatchEngine:
                 vw = container_v(b, t)
             if ti.sqrt(first2) + ti.sqrt(second2) > skin_length or n_pairs[b] < 0:
                 build_pairs(b, n, zw)
-            for _ in range(iparams[b, IP["n_sweeps"]]):
+            n_sweeps = iparams[b, IP["n_sweeps"]]
+            for sweep in range(n_sweeps):
                 sweep_pairs(b, dt, e_t, v_rest, iparams[b, IP["pair_kind"]],
                             params[b, P["pair_p0"]], params[b, P["pair_p1"]],
                             params[b, P["pair_p2"]], backoff)
-                if ti.static(not PZ):
-                    walls(b, n, zw, vw, params[b, P["omega"]], dt, e_t, v_rest, g,
-                          iparams[b, IP["wall_kind"]], params[b, P["wall_p0"]],
-                          params[b, P["wall_p1"]], params[b, P["wall_p2"]], backoff)
-            check(b, n, zw, dt)
+                walls(b, n, zw, vw, params[b, P["omega"]], dt, e_t, v_rest, g,
+                      iparams[b, IP["wall_kind"]], params[b, P["wall_p0"]],
+                      params[b, P["wall_p1"]], params[b, P["wall_p2"]], backoff,
+                      sweep == n_sweeps - 1)
 
         @ti.func
         def record(b, k):
@@ -594,6 +649,8 @@ class BatchEngine:
         self.frames_left.from_numpy(frames)
         self.frames_done.fill(0)
         self.n_pairs.fill(-1)  # forces a neighbour-list build on the first step
+        self.mean_shift.fill(0.0)
+        self.mean_v.fill(0.0)
 
     def advance(self, n_frames: int) -> np.ndarray:
         """Advance every system by up to ``n_frames`` frames (<= chunk size); frames done each."""
@@ -617,7 +674,11 @@ class BatchEngine:
     def neighbour_pairs(self, b: int) -> np.ndarray:
         """Rebuild the lists now and return system ``b``'s listed pairs, (P, 2) int."""
         self._rebuild_lists()
-        m = int(self.n_pairs.to_numpy()[b])
+        return self.current_pairs(b)
+
+    def current_pairs(self, b: int) -> np.ndarray:
+        """System ``b``'s pair list as the last step used it (no rebuild), (P, 2) int."""
+        m = max(int(self.n_pairs.to_numpy()[b]), 0)
         return np.column_stack([self.pair_p.to_numpy()[b, :m], self.pair_q.to_numpy()[b, :m]])
 
     def status_info(self):
