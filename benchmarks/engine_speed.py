@@ -7,6 +7,10 @@ B systems on 1 and on 2 threads (separate processes: Taichi fixes the thread cou
 Method: a state is warmed up for 0.3 s (the layer is fluidised), the kernel is compiled by one
 launch, then ``repeats`` launches of ``frames`` frames each are timed with a wall clock; the
 median is reported (the machines are shared and noisy). Compile time is reported separately.
+These windows sample 0.3-0.55 s of the run; the cost of a step follows the number of impacts,
+which varies along a run (the wet layer's dense clusters), so the script also times what a user
+waits for: a whole 7 s paper run from a fresh start with ``tg.simulate`` (kernel already
+compiled), the figure the speed target is about (``--no-full-run`` skips it).
 
     python benchmarks/engine_speed.py            # full report (~2 min)
     python benchmarks/engine_speed.py --quick    # smaller, ~30 s
@@ -90,6 +94,26 @@ def single(args):
     return rows
 
 
+def full_runs(duration: float = 7.0):
+    """Wall seconds of whole paper runs (``tg.simulate``, one thread, kernel compiled)."""
+    import taichi_grains as tg
+
+    tg.init(threads=1)
+    rows = []
+    for law in ("dry", "wet"):
+        c = paper_config(law, duration=duration)
+        tg.simulate(c.replace(duration=0.01))  # compile (or load the cached kernel)
+        t0 = time.perf_counter()
+        traj = tg.simulate(c)
+        wall = time.perf_counter() - t0
+        steps = traj.metadata["steps"]
+        counters = traj.metadata["counters"]
+        rows.append({"law": law, "wall_s": wall, "us_per_step": wall / steps * 1e6,
+                     "impacts_per_step": counters["pair_collisions"] / steps,
+                     "rebuilds_per_step": counters["list_rebuilds"] / steps})
+    return rows
+
+
 def batch(args):
     import taichi_grains as tg
 
@@ -114,6 +138,7 @@ def main():
     p.add_argument("--threads", type=int, default=None, help=argparse.SUPPRESS)
     p.add_argument("--law", default="dry", help=argparse.SUPPRESS)
     p.add_argument("--json", action="store_true", help=argparse.SUPPRESS)
+    p.add_argument("--no-full-run", action="store_true", help="skip the whole 7 s paper runs")
     args = p.parse_args()
     args.frames = args.frames or (35 if args.quick else 175)
     args.repeats = args.repeats or (3 if args.quick else 5)
@@ -130,6 +155,13 @@ def main():
               f" {r['us_per_step_min']:6.2f}-{r['us_per_step_max']:<6.2f}"
               f" {r['wall_s_per_sim_s']:13.2f} {r['paper_run_7s_wall_s']:12.1f}"
               f" {r['first_launch_s']:16.2f}")
+    if not args.no_full_run:
+        duration = 1.0 if args.quick else 7.0
+        print(f"\nwhole {duration:g} s paper runs from a fresh start (tg.simulate, one core):")
+        for r in full_runs(duration):
+            print(f"  {r['law']:4} {r['wall_s']:6.1f} s wall  ({r['us_per_step']:.2f} us/step,"
+                  f" {r['impacts_per_step']:.1f} pair impacts and {r['rebuilds_per_step']:.3f}"
+                  " list builds per step)")
     results = {}
     for threads in (1, 2):
         cmd = [sys.executable, __file__, "--threads", str(threads), "--batch", str(args.batch),

@@ -123,8 +123,12 @@ def main(argv=None) -> int:
                       progress=True, transient=transient, gamma=grid["gamma"],
                       frequency=grid["frequency"])
     sweep_s = time.perf_counter() - t0
-    print(f"sweep: {len(result.rows)} points in {sweep_s:.1f} s"
-          f" ({len(result.rows) / max(sweep_s, 1e-9) * 3600:.0f} points/hour this session)")
+    if sweep_s > 1.0:
+        print(f"sweep: {len(result.rows)} points in {sweep_s:.1f} s (finished points resumed"
+              f" from {out}.csv count in; {len(result.rows) / sweep_s * 3600:.0f} points/hour"
+              " if none was)")
+    else:
+        print(f"sweep: all {len(result.rows)} points resumed from {out}.csv")
 
     h = free_height(base)
     t1 = time.perf_counter()

@@ -393,8 +393,9 @@ class _SweepProgress:
             return
         frac = done / max(self.total, 1)
         bar = "#" * int(30 * frac) + "." * (30 - int(30 * frac))
+        left = f"ETA {eta:7.1f} s" if math.isfinite(eta) else "ETA    -   "
         sys.stderr.write(f"\rsweep [{bar}] {done}/{self.total} points, {elapsed:7.1f} s elapsed,"
-                         f" ETA {eta:7.1f} s ")
+                         f" {left} ")
         if done >= self.total:
             sys.stderr.write("\n")
         sys.stderr.flush()

@@ -53,15 +53,19 @@ def test_haff_cooling_law(e, tolerance):
     """V14: a homogeneously cooling gas at eta = 0.1, T(t) = T0 / (1 + t/tau0)^2 up to 1.5 tau0.
 
     Event-driven MD gives T/T_Haff = 0.99-1.01 at e = 0.95 but 1.036-1.046 at e = 0.9 (PHYSICS.md
-    §5, velocity correlations), so e = 0.9 gets 6 %; measured here: up to 1.054 at 1.5 tau0."""
+    §5, velocity correlations), so e = 0.9 gets 6 %. One run of 400 disks is not enough: the
+    maximum of T/T_Haff over single runs spreads over 1.01-1.075 at e = 0.9 (4 initial states,
+    engine revisions 3 and 4), so the ratio is averaged over 4 initial states."""
     n, eta = 400, 0.1
-    pos, vel = equilibrated(n, eta, seed=2)
-    t0 = np.mean(vel**2)
-    nd = n / square_box_side(n, D, eta) ** 2
-    tau0 = 4.0 / ((1 - e * e) * enskog_frequency(nd, D, t0))
-    c = gas_box(n, eta, tg.ConstantRestitution(e), 1.5 * tau0, frames=30)
-    traj = tg.simulate(c, initial_state=tg.InitialState(pos, vel), record_dtype=np.float64)
-    v = traj.velocity - traj.velocity.mean(axis=1, keepdims=True)
-    temperature = np.mean(v**2, axis=(1, 2))
-    ratio = temperature / haff_temperature(traj.time, t0, tau0)
-    np.testing.assert_allclose(ratio, 1.0, atol=tolerance)
+    ratios = []
+    for seed in (1, 2, 3, 4):
+        pos, vel = equilibrated(n, eta, seed=seed)
+        t0 = np.mean(vel**2)
+        nd = n / square_box_side(n, D, eta) ** 2
+        tau0 = 4.0 / ((1 - e * e) * enskog_frequency(nd, D, t0))
+        c = gas_box(n, eta, tg.ConstantRestitution(e), 1.5 * tau0, frames=30)
+        traj = tg.simulate(c, initial_state=tg.InitialState(pos, vel), record_dtype=np.float64)
+        v = traj.velocity - traj.velocity.mean(axis=1, keepdims=True)
+        temperature = np.mean(v**2, axis=(1, 2))
+        ratios.append(temperature / haff_temperature(traj.time, t0, tau0))
+    np.testing.assert_allclose(np.mean(ratios, axis=0), 1.0, atol=tolerance)

@@ -67,10 +67,9 @@ def stability_diagram(rows: Sequence[Mapping], x: str = "frequency", y: str = "g
         for xv in xs:
             hits = [r[y] for r in rows if r[x] == xv and r["period"] == period
                     and r["status"] == 0]
-            if hits:
-                tx.append(xv)
-                ty.append(min(hits))
-        if tx:
+            tx.append(xv)
+            ty.append(min(hits) if hits else np.nan)  # NaN breaks the line where none is found
+        if np.isfinite(ty).any():
             ax.plot(tx, ty, marker=marker, ls="-", color=PERIOD_COLOURS[period], mec="k",
                     ms=7, label=f"period-{period} threshold (lowest $\\Gamma$)")
     if model is not None:
