@@ -124,9 +124,9 @@ def main(argv=None) -> int:
                       frequency=grid["frequency"])
     sweep_s = time.perf_counter() - t0
     if sweep_s > 1.0:
-        print(f"sweep: {len(result.rows)} points in {sweep_s:.1f} s (finished points resumed"
-              f" from {out}.csv count in; {len(result.rows) / sweep_s * 3600:.0f} points/hour"
-              " if none was)")
+        # Points resumed from an earlier run are in the count but not in the time.
+        print(f"sweep: {len(result.rows)} points in {sweep_s:.1f} s"
+              f" ({len(result.rows) / sweep_s * 3600:.0f} points/hour unless some were resumed)")
     else:
         print(f"sweep: all {len(result.rows)} points resumed from {out}.csv")
 

@@ -497,7 +497,8 @@ class BatchEngine:
                 status_value[b] = value
 
         @ti.func
-        def walls(b, n, zw, vw, omega, dt, e_t, v_rest, g, kind, a0, a1, a2, backoff, last):
+        def walls_and_checks(b, n, zw, vw, omega, dt, e_t, v_rest, g, kind, a0, a1, a2, backoff,
+                             last):
             # One loop over the particles: wall impacts, and on the last sweep the checks and
             # the mean velocity that predicts the next step's mean displacement.
             svx = 0.0
@@ -572,10 +573,10 @@ class BatchEngine:
                 sweep_pairs(b, dt, e_t, v_rest, iparams[b, IP["pair_kind"]],
                             params[b, P["pair_p0"]], params[b, P["pair_p1"]],
                             params[b, P["pair_p2"]], backoff)
-                walls(b, n, zw, vw, params[b, P["omega"]], dt, e_t, v_rest, g,
-                      iparams[b, IP["wall_kind"]], params[b, P["wall_p0"]],
-                      params[b, P["wall_p1"]], params[b, P["wall_p2"]], backoff,
-                      sweep == n_sweeps - 1)
+                walls_and_checks(b, n, zw, vw, params[b, P["omega"]], dt, e_t, v_rest, g,
+                                 iparams[b, IP["wall_kind"]], params[b, P["wall_p0"]],
+                                 params[b, P["wall_p1"]], params[b, P["wall_p2"]], backoff,
+                                 sweep == n_sweeps - 1)
 
         @ti.func
         def record(b, k):
