@@ -147,10 +147,10 @@ class BatchEngine:
         self.row_start = field(ti.i32, (B, self.n_rows + 1))
         self.row_of = field(ti.i32, (B, NM))  # row of each particle at the last build
         # One slot more than the list: the branch-free compaction parks rejected candidates
-        # (and any overflow) there.
+        # (and any overflow) there. Rows are filled only for the kept pairs.
         self.scratch_p = field(ti.i32, (B, self.PM + 1))
         self.scratch_q = field(ti.i32, (B, self.PM + 1))
-        self.scratch_row = field(ti.i32, (B, self.PM + 1))
+        self.scratch_row = field(ti.i32, (B, self.PM))
         # Mean displacement since the last build and mean velocity after the last step [m], [m/s].
         self.mean_shift = field(ti.f64, (B, 2))
         self.mean_v = field(ti.f64, (B, 2))
