@@ -1,8 +1,9 @@
 """Host driver: ``simulate`` and ``simulate_many``.
 
 Configs that share a geometry (d, L_x, L_z, periodic_z, precision) run together in one
-``BatchEngine``: one kernel launch advances every system by a chunk of frames, and the frame
-buffer is flushed to NumPy once per chunk (the one place data crosses from device to host).
+``BatchEngine``: one kernel launch advances every system by a chunk of frames and writes them
+into a NumPy buffer (the one place data crosses from device to host). Engines are kept for
+reuse, so repeated runs of one geometry prepare the kernel once.
 ``stream`` hands each chunk to a consumer, so callers such as sweeps can reduce frames on the
 fly instead of keeping whole trajectories.
 """
@@ -11,6 +12,7 @@ from __future__ import annotations
 
 import sys
 import time as _time
+from collections import OrderedDict
 from collections.abc import Callable, Sequence
 
 import numpy as np
@@ -24,6 +26,10 @@ from .trajectory import Trajectory
 # Frame buffers of one launch stay below this size [bytes].
 CHUNK_BUFFER_BYTES = 96 * 2**20
 MAX_CHUNK_FRAMES = 1024
+# Engines kept for reuse: building one costs ~1 s of kernel preparation (Taichi's Python-side
+# AST transform runs even when the compiled kernel comes from the offline cache).
+ENGINE_CACHE_SIZE = 4
+_engines: OrderedDict = OrderedDict()
 
 __all__ = ["init", "simulate", "simulate_many", "stream", "InitialState"]
 
@@ -49,6 +55,25 @@ def _ensure_init():
 
 def _geometry_key(c: SimulationConfig):
     return (c.diameter, c.width, c.height, c.periodic_z, c.precision)
+
+
+def _engine(key, n_systems: int, n_max: int, chunk: int, record_dtype):
+    """A ``BatchEngine`` for this geometry and size: a cached one if it exists (``load`` resets
+    all of its state), else a new one, kept for the next call (least recently used dropped)."""
+    from .engine import BatchEngine, backend
+
+    full = (backend.generation(), key, n_systems, n_max, np.dtype(record_dtype).str)
+    for k in [k for k in _engines if k[0] != backend.generation()]:
+        del _engines[k]  # Taichi was re-initialised: those fields are gone
+    engine = _engines.pop(full, None)
+    if engine is None:
+        engine = BatchEngine(n_systems, n_max, diameter=key[0], width=key[1], height=key[2],
+                             periodic_z=key[3], precision=key[4], chunk_frames=chunk,
+                             record_dtype=record_dtype)
+        while len(_engines) >= ENGINE_CACHE_SIZE:
+            _engines.popitem(last=False)[1].free()
+    _engines[full] = engine
+    return engine
 
 
 def _system_parameters(c: SimulationConfig, pos, vel) -> dict:
@@ -118,7 +143,9 @@ def stream(configs: Sequence[SimulationConfig], on_chunk: Callable, *,
 
     ``on_chunk(index, first_frame, position, velocity)`` gets, for config ``index``, the frames
     ``first_frame .. first_frame + len(position) - 1`` as (frames, N, 2) arrays [m], [m/s] in the
-    lab frame; frame 0 (the initial state) comes first. Returns one info dict per config
+    lab frame; frame 0 (the initial state) comes first. The arrays are read-only views of the
+    engine's buffer, valid during the call only: copy what you keep. Returns one info dict per
+    config
     (``status``, ``message``, ``frames``, counters, timings).
     """
     configs = list(configs)
@@ -134,7 +161,6 @@ def stream(configs: Sequence[SimulationConfig], on_chunk: Callable, *,
         raise ConfigError(f"initial_states has {len(initial_states)} entries but configs has"
                           f" {len(configs)}: give one (or None) per config.")
     backend_info = _ensure_init()
-    from .engine import BatchEngine
 
     if progress is None:
         progress = sys.stderr.isatty()
@@ -155,9 +181,7 @@ def stream(configs: Sequence[SimulationConfig], on_chunk: Callable, *,
         chunk = 1 << max(0, (max(longest, 1) - 1).bit_length())
         chunk = int(max(1, min(chunk, CHUNK_BUFFER_BYTES // per_frame, MAX_CHUNK_FRAMES)))
         t0 = _time.perf_counter()
-        engine = BatchEngine(len(members), n_max, diameter=key[0], width=key[1], height=key[2],
-                             periodic_z=key[3], precision=key[4], chunk_frames=chunk,
-                             record_dtype=record_dtype)
+        engine = _engine(key, len(members), n_max, chunk, record_dtype)
         engine.load([_system_parameters(c, p, v) for c, (p, v) in zip(members_cfg, states)])
         setup = _time.perf_counter() - t0
         for k, (p, v) in zip(members, states):
@@ -210,7 +234,6 @@ def stream(configs: Sequence[SimulationConfig], on_chunk: Callable, *,
                                                 float(values[local]),
                                                 int(steps[local]) * c.time_step)
             infos[k] = info
-        engine.free()
     bar.update(frames_total, final=True)
     return infos
 

@@ -8,6 +8,8 @@ import taichi as ti
 
 _ARCHES = {"cpu": ti.cpu, "gpu": ti.gpu, "cuda": ti.cuda, "vulkan": ti.vulkan, "metal": ti.metal}
 _current: dict | None = None
+# Incremented by every (re)initialisation: Taichi objects of an older generation are invalid.
+_generation = 0
 
 
 def _cache_dir() -> str:
@@ -37,7 +39,7 @@ def init(arch: str = "cpu", threads: int | None = None, offline_cache: bool = Tr
     Calling it again with the same arguments does nothing; with different ones it resets
     Taichi (every engine object allocated before becomes invalid).
     """
-    global _current
+    global _current, _generation
     if arch not in _ARCHES:
         raise ValueError(f"init(arch={arch!r}) is invalid: arch must be one of {sorted(_ARCHES)}."
                          " Use 'cpu' for the reference backend.")
@@ -66,11 +68,17 @@ def init(arch: str = "cpu", threads: int | None = None, offline_cache: bool = Tr
         kwargs["cpu_max_num_threads"] = threads
     ti.init(**kwargs)
     _current = wanted
+    _generation += 1
     return dict(_current)
 
 
 def is_initialized() -> bool:
     return _current is not None
+
+
+def generation() -> int:
+    """Number of Taichi initialisations so far (engines of an older one are invalid)."""
+    return _generation
 
 
 def current() -> dict | None:

@@ -95,7 +95,7 @@ class BatchEngine:
     """
 
     def __init__(self, n_systems: int, max_particles: int, *, diameter: float, width: float,
-                 height: float, periodic_z: bool, precision: str, chunk_frames: int,
+                 height: float, periodic_z: bool, precision: str, chunk_frames: int = 64,
                  record_dtype=np.float32):
         self.B = int(n_systems)
         self.NM = int(max_particles)
@@ -111,7 +111,8 @@ class BatchEngine:
         self.n_rows = max(1, int(math.floor(height / reach)))
         self.PM = PAIRS_PER_PARTICLE * self.NM
         self.real = ti.f64 if precision == "f64" else ti.f32
-        self.rec = ti.f32 if np.dtype(record_dtype) == np.float32 else ti.f64
+        self.record_dtype = np.dtype(record_dtype)
+        self.rec = ti.f32 if self.record_dtype == np.float32 else ti.f64
         self._fb = ti.FieldsBuilder()
         self._allocate()
         self._snode_tree = self._fb.finalize()
@@ -120,6 +121,9 @@ class BatchEngine:
     # ------------------------------------------------------------------ fields
     def _allocate(self):
         B, NM, K = self.B, self.NM, self.K
+        # Recorded frames, (x, z, v_x, v_z) per particle: a NumPy array the kernel writes into
+        # (no copy on the CPU backend, and its length is not compiled into the kernel).
+        self._frames = np.zeros((B, K, NM, 4), dtype=self.record_dtype)
         fb = self._fb
 
         def field(dtype, shape):
@@ -141,9 +145,11 @@ class BatchEngine:
         self.pair_p = field(ti.i32, (B, self.PM))
         self.pair_q = field(ti.i32, (B, self.PM))
         self.n_pairs = vector(ti.i32, B)
-        self.x_order = field(ti.i32, (B, NM))
-        self.xs = field(self.real, (B, NM))  # x and z in x order, refreshed at each build
-        self.zs = field(self.real, (B, NM))
+        # x order and x, z in that order, refreshed at each build; after the n sorted entries
+        # come ghost copies of the first ones shifted by L_x (the scan then needs no wrap test).
+        self.x_order = field(ti.i32, (B, 2 * NM + 1))
+        self.xs = field(ti.f64, (B, 2 * NM + 1))
+        self.zs = field(ti.f64, (B, 2 * NM + 1))
         self.row_start = field(ti.i32, (B, self.n_rows + 1))
         self.row_of = field(ti.i32, (B, NM))  # row of each particle at the last build
         # One slot more than the list: the branch-free compaction parks rejected candidates
@@ -163,10 +169,6 @@ class BatchEngine:
         self.status_value = vector(ti.f64, B)
         self.frames_left = vector(ti.i32, B)
         self.frames_done = vector(ti.i32, B)
-        self.fx = field(self.rec, (B, K, NM))
-        self.fz = field(self.rec, (B, K, NM))
-        self.fvx = field(self.rec, (B, K, NM))
-        self.fvz = field(self.rec, (B, K, NM))
 
     # ------------------------------------------------------------------ kernels
     def _build_kernels(self):
@@ -184,7 +186,6 @@ class BatchEngine:
         step_count, status = self.step_count, self.status
         status_particle, status_value = self.status_particle, self.status_value
         frames_left, frames_done = self.frames_left, self.frames_done
-        fx, fz, fvx, fvz = self.fx, self.fz, self.fvx, self.fvz
 
         d = self.diameter
         d2 = d * d
@@ -285,28 +286,36 @@ class BatchEngine:
                 # list is ordered bottom row first (zw = 0 for a periodic z).
                 row = ti.cast(ti.floor((ti.cast(z[b, i], ti.f64) - zw) / row_h), ti.i32)
                 row_of[b, i] = ti.min(ti.max(row, 0), NR - 1)
+            # Ghosts: entries n + g repeat the first particles at x + L_x, up to and including
+            # the first one at x >= reach (or a stop value), so every scan below ends before it.
+            g = 0
+            while g < n:
+                xs[b, n + g] = xs[b, g] + Lx
+                zs[b, n + g] = zs[b, g]
+                x_order[b, n + g] = x_order[b, g]
+                if xs[b, g] >= reach:
+                    break
+                g += 1
+            if g == n:
+                xs[b, 2 * n] = 2.0 * Lx + reach
+            # L_x >= 2 reach, so no particle meets its own ghost or a pair twice.
             m = 0
             for a in range(n):
-                xp = ti.cast(xs[b, a], ti.f64)
-                zp = ti.cast(zs[b, a], ti.f64)
+                xp = xs[b, a]
+                zp = zs[b, a]
                 p = x_order[b, a]
                 k = a + 1
-                while k < a + n:
-                    shift = 0.0
-                    kk = k
-                    if kk >= n:
-                        kk -= n
-                        shift = Lx
-                    dx = xs[b, kk] + shift - xp
+                while True:
+                    dx = xs[b, k] - xp
                     if dx >= reach:
                         break
-                    dz = min_image_z(zs[b, kk] - zp)
+                    dz = min_image_z(zs[b, k] - zp)
                     # Branch-free compaction: many candidates are hits, so a branch on the
                     # distance would mispredict often. Each candidate is written to the next
                     # free slot (the spare last slot, PM, takes any overflow), kept if a hit.
                     slot = ti.min(m, PM)
                     scratch_p[b, slot] = p
-                    scratch_q[b, slot] = x_order[b, kk]
+                    scratch_q[b, slot] = x_order[b, k]
                     m += ti.select(dx * dx + dz * dz < list_r2, 1, 0)
                     k += 1
             if m > PM:
@@ -335,80 +344,92 @@ class BatchEngine:
             bump(b, C["list_rebuilds"], 1.0)
 
         @ti.func
-        def collide_pair(b, p, q, dt, e_t, v_rest, kind, a0, a1, a2, backoff):
-            dx = min_image_x(ti.cast(x[b, p] - x[b, q], ti.f64))
-            dz = min_image_z(ti.cast(z[b, p] - z[b, q], ti.f64))
-            r2 = dx * dx + dz * dz
-            if r2 < d2:
-                dist = ti.sqrt(r2)
-                ov = d - dist
-                counters[b, C["max_overlap"]] = ti.max(counters[b, C["max_overlap"]], ov)
-                bump(b, C["overlap_sum"], ov)
-                bump(b, C["overlap_count"], 1.0)
-                nx_ = 0.0
-                nz_ = 1.0
-                if dist > 0.0:
-                    inv = 1.0 / dist
-                    nx_ = dx * inv
-                    nz_ = dz * inv
-                gx = ti.cast(vx[b, p] - vx[b, q], ti.f64)
-                gz = ti.cast(vz[b, p] - vz[b, q], ti.f64)
-                # Approaching iff g . dr < 0: the sign needs no square root, so the branch
-                # resolves early (and a pair at dr = 0 is only pushed apart, below).
-                gdr = gx * dx + gz * dz
-                if gdr < 0.0:
-                    un = ti.min(gx * nx_ + gz * nz_, 0.0)
-                    vn = -un
-                    e = restitution(kind, a0, a1, a2, vn)
-                    if vn < v_rest:
-                        e = 0.0
-                    gtx = gx - un * nx_
-                    gtz = gz - un * nz_
-                    # Equal masses: mu/m = 1/2 (PHYSICS.md §2.1).
-                    jx = 0.5 * ((1.0 + e) * un * nx_ + (1.0 - e_t) * gtx)
-                    jz = 0.5 * ((1.0 + e) * un * nz_ + (1.0 - e_t) * gtz)
-                    vx[b, p] = ti.cast(vx[b, p] - jx, real)
-                    vz[b, p] = ti.cast(vz[b, p] - jz, real)
-                    vx[b, q] = ti.cast(vx[b, q] + jx, real)
-                    vz[b, q] = ti.cast(vz[b, q] + jz, real)
-                    bump(b, C["pair_collisions"], 1.0)
-                    bump(b, C["pair_virial"], d * 0.5 * (1.0 + e) * vn)
-                    bump(b, C["pair_energy"], -0.25 * (
-                        (1.0 - e * e) * un * un + (1.0 - e_t * e_t) * (gtx * gtx + gtz * gtz)))
-                    if backoff != 0:
-                        # Time since contact along the pre-impact relative path:
-                        # |dr - g tau| = d, with c = |dr|^2 - d^2 < 0 (PHYSICS.md §6.2).
-                        a = gx * gx + gz * gz
-                        tau = (gdr + ti.sqrt(ti.max(gdr * gdr - a * (r2 - d2), 0.0))) / a
-                        tau = ti.min(ti.max(tau, 0.0), dt)
-                        x[b, p] = ti.cast(wrap_x(x[b, p] - jx * tau), real)
-                        z[b, p] = ti.cast(z[b, p] - jz * tau, real)
-                        x[b, q] = ti.cast(wrap_x(x[b, q] + jx * tau), real)
-                        z[b, q] = ti.cast(z[b, q] + jz * tau, real)
-                        dx -= 2.0 * jx * tau
-                        dz -= 2.0 * jz * tau
-                        r2 = dx * dx + dz * dz
-                # After a back-off the pair is at contact up to round-off; a push of that size is
-                # noise, and testing for it exactly would be a coin flip for the branch predictor.
-                if r2 < d2 - push_tol:
-                    dist = ti.sqrt(r2)
-                    if dist > 0.0:
-                        nx_ = dx / dist
-                        nz_ = dz / dist
-                    s = 0.5 * (d - dist)
-                    x[b, p] = ti.cast(wrap_x(x[b, p] + s * nx_), real)
-                    z[b, p] = ti.cast(z[b, p] + s * nz_, real)
-                    x[b, q] = ti.cast(wrap_x(x[b, q] - s * nx_), real)
-                    z[b, q] = ti.cast(z[b, q] - s * nz_, real)
-                    if ti.static(PZ):
-                        z[b, p] = ti.cast(wrap_z(z[b, p]), real)
-                        z[b, q] = ti.cast(wrap_z(z[b, q]), real)
-
-        @ti.func
         def sweep_pairs(b, dt, e_t, v_rest, kind, a0, a1, a2, backoff):
+            # The sweep's counters stay in registers and go to the counter field once at the
+            # end: read-modify-writes of the field per pair cost ~6% of a wet step (measured).
+            max_ov = 0.0
+            ov_sum = 0.0
+            ov_count = 0.0
+            n_coll = 0.0
+            virial = 0.0
+            energy = 0.0
             for k in range(n_pairs[b]):
-                collide_pair(b, pair_p[b, k], pair_q[b, k], dt, e_t, v_rest, kind, a0, a1, a2,
-                             backoff)
+                p = pair_p[b, k]
+                q = pair_q[b, k]
+                dx = min_image_x(ti.cast(x[b, p] - x[b, q], ti.f64))
+                dz = min_image_z(ti.cast(z[b, p] - z[b, q], ti.f64))
+                r2 = dx * dx + dz * dz
+                if r2 < d2:
+                    dist = ti.sqrt(r2)
+                    ov = d - dist
+                    max_ov = ti.max(max_ov, ov)
+                    ov_sum += ov
+                    ov_count += 1.0
+                    nx_ = 0.0
+                    nz_ = 1.0
+                    if dist > 0.0:
+                        inv = 1.0 / dist
+                        nx_ = dx * inv
+                        nz_ = dz * inv
+                    gx = ti.cast(vx[b, p] - vx[b, q], ti.f64)
+                    gz = ti.cast(vz[b, p] - vz[b, q], ti.f64)
+                    # Approaching iff g . dr < 0: the sign needs no square root, so the branch
+                    # resolves early (and a pair at dr = 0 is only pushed apart, below).
+                    gdr = gx * dx + gz * dz
+                    if gdr < 0.0:
+                        un = ti.min(gx * nx_ + gz * nz_, 0.0)
+                        vn = -un
+                        e = restitution(kind, a0, a1, a2, vn)
+                        if vn < v_rest:
+                            e = 0.0
+                        gtx = gx - un * nx_
+                        gtz = gz - un * nz_
+                        # Equal masses: mu/m = 1/2 (PHYSICS.md §2.1).
+                        jx = 0.5 * ((1.0 + e) * un * nx_ + (1.0 - e_t) * gtx)
+                        jz = 0.5 * ((1.0 + e) * un * nz_ + (1.0 - e_t) * gtz)
+                        vx[b, p] = ti.cast(vx[b, p] - jx, real)
+                        vz[b, p] = ti.cast(vz[b, p] - jz, real)
+                        vx[b, q] = ti.cast(vx[b, q] + jx, real)
+                        vz[b, q] = ti.cast(vz[b, q] + jz, real)
+                        n_coll += 1.0
+                        virial += d * 0.5 * (1.0 + e) * vn
+                        energy -= 0.25 * ((1.0 - e * e) * un * un
+                                          + (1.0 - e_t * e_t) * (gtx * gtx + gtz * gtz))
+                        if backoff != 0:
+                            # Time since contact along the pre-impact relative path:
+                            # |dr - g tau| = d, with c = |dr|^2 - d^2 < 0 (PHYSICS.md §6.2).
+                            a = gx * gx + gz * gz
+                            tau = (gdr + ti.sqrt(ti.max(gdr * gdr - a * (r2 - d2), 0.0))) / a
+                            tau = ti.min(ti.max(tau, 0.0), dt)
+                            x[b, p] = ti.cast(wrap_x(x[b, p] - jx * tau), real)
+                            z[b, p] = ti.cast(z[b, p] - jz * tau, real)
+                            x[b, q] = ti.cast(wrap_x(x[b, q] + jx * tau), real)
+                            z[b, q] = ti.cast(z[b, q] + jz * tau, real)
+                            dx -= 2.0 * jx * tau
+                            dz -= 2.0 * jz * tau
+                            r2 = dx * dx + dz * dz
+                    # After a back-off the pair is at contact up to round-off; a push of that
+                    # size is noise, and testing for it exactly would be a coin flip for the
+                    # branch predictor.
+                    if r2 < d2 - push_tol:
+                        dist = ti.sqrt(r2)
+                        if dist > 0.0:
+                            nx_ = dx / dist
+                            nz_ = dz / dist
+                        s = 0.5 * (d - dist)
+                        x[b, p] = ti.cast(wrap_x(x[b, p] + s * nx_), real)
+                        z[b, p] = ti.cast(z[b, p] + s * nz_, real)
+                        x[b, q] = ti.cast(wrap_x(x[b, q] - s * nx_), real)
+                        z[b, q] = ti.cast(z[b, q] - s * nz_, real)
+                        if ti.static(PZ):
+                            z[b, p] = ti.cast(wrap_z(z[b, p]), real)
+                            z[b, q] = ti.cast(wrap_z(z[b, q]), real)
+            counters[b, C["max_overlap"]] = ti.max(counters[b, C["max_overlap"]], max_ov)
+            bump(b, C["overlap_sum"], ov_sum)
+            bump(b, C["overlap_count"], ov_count)
+            bump(b, C["pair_collisions"], n_coll)
+            bump(b, C["pair_virial"], virial)
+            bump(b, C["pair_energy"], energy)
 
         @ti.func
         def wall_impact(b, i, zw, vw, omega, dt, e_t, v_rest, g, kind, a0, a1, a2, backoff):
@@ -501,17 +522,18 @@ class BatchEngine:
                              last):
             # One loop over the particles: wall impacts, and on the last sweep the checks and
             # the mean velocity that predicts the next step's mean displacement.
-            svx = 0.0
-            svz = 0.0
-            for i in range(n):
-                if ti.static(not PZ):
+            # Two loops: fused into one, the wall loop ran ~2x slower (measured).
+            if ti.static(not PZ):
+                for i in range(n):
                     wall_impact(b, i, zw, vw, omega, dt, e_t, v_rest, g, kind, a0, a1, a2,
                                 backoff)
-                if last:
+            if last:
+                svx = 0.0
+                svz = 0.0
+                for i in range(n):
                     check_particle(b, i, zw, dt)
                     svx += vx[b, i]
                     svz += vz[b, i]
-            if last:
                 mean_v[b, 0] = svx / n
                 mean_v[b, 1] = svz / n
 
@@ -579,15 +601,15 @@ class BatchEngine:
                                  sweep == n_sweeps - 1)
 
         @ti.func
-        def record(b, k):
+        def record(b, k, out: ti.template()):
             for i in range(iparams[b, IP["n"]]):
-                fx[b, k, i] = ti.cast(x[b, i], rec)
-                fz[b, k, i] = ti.cast(z[b, i], rec)
-                fvx[b, k, i] = ti.cast(vx[b, i], rec)
-                fvz[b, k, i] = ti.cast(vz[b, i], rec)
+                out[b, k, i, 0] = ti.cast(x[b, i], rec)
+                out[b, k, i, 1] = ti.cast(z[b, i], rec)
+                out[b, k, i, 2] = ti.cast(vx[b, i], rec)
+                out[b, k, i, 3] = ti.cast(vz[b, i], rec)
 
         @ti.kernel
-        def advance(n_frames: ti.i32):
+        def advance(n_frames: ti.i32, out: ti.types.ndarray(dtype=rec, ndim=4)):
             # One thread per system, dynamically scheduled (block_dim=1): systems differ in cost.
             ti.loop_config(block_dim=1)
             for b in range(B):
@@ -599,7 +621,7 @@ class BatchEngine:
                             if status[b] == STATUS_OK:
                                 step(b)
                         if status[b] == STATUS_OK:
-                            record(b, k)
+                            record(b, k, out)
                             done += 1
                 frames_done[b] = done
                 frames_left[b] = frames_left[b] - done
@@ -654,16 +676,28 @@ class BatchEngine:
         self.mean_v.fill(0.0)
 
     def advance(self, n_frames: int) -> np.ndarray:
-        """Advance every system by up to ``n_frames`` frames (<= chunk size); frames done each."""
-        if not 1 <= n_frames <= self.K:
-            raise ValueError(f"n_frames = {n_frames} must be in 1..{self.K}")
-        self._advance(int(n_frames))
+        """Advance every system by up to ``n_frames`` frames; frames done per system.
+
+        The frame buffer grows to ``n_frames`` if it is shorter (no recompilation).
+        """
+        n_frames = int(n_frames)
+        if n_frames < 1:
+            raise ValueError(f"n_frames = {n_frames} is invalid: it must be >= 1")
+        if n_frames > self.K:
+            self.K = n_frames
+            self._frames = np.zeros((self.B, self.K, self.NM, 4), dtype=self.record_dtype)
+        self._advance(n_frames, self._frames)
         return self.frames_done.to_numpy()
 
     def frames(self):
-        """Recorded frame buffers: position (B, K, NM, 2) and velocity (B, K, NM, 2)."""
-        pos = np.stack([self.fx.to_numpy(), self.fz.to_numpy()], axis=-1)
-        vel = np.stack([self.fvx.to_numpy(), self.fvz.to_numpy()], axis=-1)
+        """Frames of the last ``advance``: position and velocity, (B, K, NM, 2) each.
+
+        Read-only views of the engine's buffer, valid until the next ``advance``: copy what
+        you keep.
+        """
+        pos, vel = self._frames[..., 0:2], self._frames[..., 2:4]
+        pos.flags.writeable = False
+        vel.flags.writeable = False
         return pos, vel
 
     def state(self):
