@@ -121,9 +121,10 @@ class BatchEngine:
     # ------------------------------------------------------------------ fields
     def _allocate(self):
         B, NM, K = self.B, self.NM, self.K
-        # Recorded frames, (x, z, v_x, v_z) per particle: a NumPy array the kernel writes into
-        # (no copy on the CPU backend, and its length is not compiled into the kernel).
-        self._frames = np.zeros((B, K, NM, 4), dtype=self.record_dtype)
+        # Recorded frames, [position, velocity] x particle x (x, z): a NumPy array the kernel
+        # writes into (no copy on the CPU backend, and its length is not compiled into the
+        # kernel); a frame's positions are contiguous, so copying them out is a block copy.
+        self._frames = np.zeros((B, K, 2, NM, 2), dtype=self.record_dtype)
         fb = self._fb
 
         def field(dtype, shape):
@@ -189,7 +190,8 @@ class BatchEngine:
 
         d = self.diameter
         d2 = d * d
-        push_tol = 64.0 * np.finfo(np.float64).eps * d2  # [m^2], ~1e-14 d^2
+        eps64 = float(np.finfo(np.float64).eps)
+        push_tol = 64.0 * eps64 * d2  # [m^2], ~1e-14 d^2
         r = 0.5 * d
         Lx = self.width
         Lz = self.height
@@ -353,6 +355,7 @@ class BatchEngine:
             n_coll = 0.0
             virial = 0.0
             energy = 0.0
+            dt_margin = dt * (1.0 + 16.0 * eps64)
             for k in range(n_pairs[b]):
                 p = pair_p[b, k]
                 q = pair_q[b, k]
@@ -399,8 +402,15 @@ class BatchEngine:
                             # Time since contact along the pre-impact relative path:
                             # |dr - g tau| = d, with c = |dr|^2 - d^2 < 0 (PHYSICS.md §6.2).
                             a = gx * gx + gz * gz
-                            tau = (gdr + ti.sqrt(ti.max(gdr * gdr - a * (r2 - d2), 0.0))) / a
-                            tau = ti.min(ti.max(tau, 0.0), dt)
+                            num = gdr + ti.sqrt(ti.max(gdr * gdr - a * (r2 - d2), 0.0))
+                            # tau = min(max(num / a, 0), dt). In dense clusters most overlaps
+                            # are older than a step (tau = dt): the division, on the chain to
+                            # the next impact, is skipped where num / a rounds to >= dt for
+                            # sure (a margin of 16 eps over round-off), so the result is the
+                            # same bit for bit.
+                            tau = dt
+                            if num < a * dt_margin:
+                                tau = ti.min(ti.max(num / a, 0.0), dt)
                             x[b, p] = ti.cast(wrap_x(x[b, p] - jx * tau), real)
                             z[b, p] = ti.cast(z[b, p] - jz * tau, real)
                             x[b, q] = ti.cast(wrap_x(x[b, q] + jx * tau), real)
@@ -603,13 +613,13 @@ class BatchEngine:
         @ti.func
         def record(b, k, out: ti.template()):
             for i in range(iparams[b, IP["n"]]):
-                out[b, k, i, 0] = ti.cast(x[b, i], rec)
-                out[b, k, i, 1] = ti.cast(z[b, i], rec)
-                out[b, k, i, 2] = ti.cast(vx[b, i], rec)
-                out[b, k, i, 3] = ti.cast(vz[b, i], rec)
+                out[b, k, 0, i, 0] = ti.cast(x[b, i], rec)
+                out[b, k, 0, i, 1] = ti.cast(z[b, i], rec)
+                out[b, k, 1, i, 0] = ti.cast(vx[b, i], rec)
+                out[b, k, 1, i, 1] = ti.cast(vz[b, i], rec)
 
         @ti.kernel
-        def advance(n_frames: ti.i32, out: ti.types.ndarray(dtype=rec, ndim=4)):
+        def advance(n_frames: ti.i32, out: ti.types.ndarray(dtype=rec, ndim=5)):
             # One thread per system, dynamically scheduled (block_dim=1): systems differ in cost.
             ti.loop_config(block_dim=1)
             for b in range(B):
@@ -685,7 +695,7 @@ class BatchEngine:
             raise ValueError(f"n_frames = {n_frames} is invalid: it must be >= 1")
         if n_frames > self.K:
             self.K = n_frames
-            self._frames = np.zeros((self.B, self.K, self.NM, 4), dtype=self.record_dtype)
+            self._frames = np.zeros((self.B, self.K, 2, self.NM, 2), dtype=self.record_dtype)
         self._advance(n_frames, self._frames)
         return self.frames_done.to_numpy()
 
@@ -695,7 +705,7 @@ class BatchEngine:
         Read-only views of the engine's buffer, valid until the next ``advance``: copy what
         you keep.
         """
-        pos, vel = self._frames[..., 0:2], self._frames[..., 2:4]
+        pos, vel = self._frames[:, :, 0], self._frames[:, :, 1]
         pos.flags.writeable = False
         vel.flags.writeable = False
         return pos, vel
