@@ -151,7 +151,10 @@ class BatchEngine:
         self.x_order = field(ti.i32, (B, 2 * NM + 1))
         self.xs = field(ti.f64, (B, 2 * NM + 1))
         self.zs = field(ti.f64, (B, 2 * NM + 1))
-        self.row_start = field(ti.i32, (B, self.n_rows + 1))
+        # Counting sort of the pairs by row: counts, then cursors, of the first and the second
+        # half of the candidate list (two independent chains of memory updates instead of one).
+        self.row_cursor1 = field(ti.i32, (B, self.n_rows))
+        self.row_cursor2 = field(ti.i32, (B, self.n_rows))
         self.row_of = field(ti.i32, (B, NM))  # row of each particle at the last build
         # One slot more than the list: the branch-free compaction parks rejected candidates
         # (and any overflow) there. Rows are filled only for the kept pairs.
@@ -175,7 +178,8 @@ class BatchEngine:
     def _build_kernels(self):
         real, rec = self.real, self.rec
         x, z, vx, vz = self.x, self.z, self.vx, self.vz
-        x_order, row_start, xs, zs = self.x_order, self.row_start, self.xs, self.zs
+        x_order, xs, zs = self.x_order, self.xs, self.zs
+        row_cursor1, row_cursor2 = self.row_cursor1, self.row_cursor2
         row_of = self.row_of
         mean_shift, mean_v = self.mean_shift, self.mean_v
         scratch_p, scratch_q, scratch_row = self.scratch_p, self.scratch_q, self.scratch_row
@@ -256,6 +260,16 @@ class BatchEngine:
             return params[b, P["amplitude"]] * w * ti.cos(w * t)
 
         @ti.func
+        def pair_row(b, k):
+            # Row of candidate pair k: that of its lower partner (kept in scratch_row).
+            p = scratch_p[b, k]
+            q = scratch_q[b, k]
+            dz = min_image_z(z[b, q] - z[b, p])
+            r = ti.select(dz < 0.0, row_of[b, q], row_of[b, p])
+            scratch_row[b, k] = r
+            return r
+
+        @ti.func
         def build_pairs(b, n, zw):
             # Sweep and prune along x: keep the particles sorted by x (insertion sort, O(N) on
             # the nearly sorted order of the last build; ties keep their order), then each
@@ -324,24 +338,44 @@ class BatchEngine:
                 status[b] = STATUS_PAIR_OVERFLOW
                 status_value[b] = m
                 m = PM
-            for r in range(NR + 1):
-                row_start[b, r] = 0
-            for k in range(m):
-                p = scratch_p[b, k]
-                q = scratch_q[b, k]
-                dz = min_image_z(z[b, q] - z[b, p])
-                r = ti.select(dz < 0.0, row_of[b, q], row_of[b, p])
-                scratch_row[b, k] = r
-                row_start[b, r + 1] = row_start[b, r + 1] + 1
-            # Counting sort of the pairs by row (stable: x order within a row).
+            # Stable counting sort of the pairs by row (x order within a row). The list is cut
+            # in two halves, [0, h) and [h, m), counted and placed side by side: in a row, the
+            # second half's pairs go after the first half's.
+            h = m // 2
             for r in range(NR):
-                row_start[b, r + 1] = row_start[b, r + 1] + row_start[b, r]
-            for k in range(m):
-                r = scratch_row[b, k]
-                slot = row_start[b, r]
-                pair_p[b, slot] = scratch_p[b, k]
-                pair_q[b, slot] = scratch_q[b, k]
-                row_start[b, r] = slot + 1
+                row_cursor1[b, r] = 0
+                row_cursor2[b, r] = 0
+            for k in range(h):
+                r1 = pair_row(b, k)
+                r2 = pair_row(b, h + k)
+                row_cursor1[b, r1] = row_cursor1[b, r1] + 1
+                row_cursor2[b, r2] = row_cursor2[b, r2] + 1
+            if m > 2 * h:
+                r2 = pair_row(b, m - 1)
+                row_cursor2[b, r2] = row_cursor2[b, r2] + 1
+            begin = 0
+            for r in range(NR):
+                n1 = row_cursor1[b, r]
+                n2 = row_cursor2[b, r]
+                row_cursor1[b, r] = begin
+                row_cursor2[b, r] = begin + n1
+                begin += n1 + n2
+            for k in range(h):
+                r1 = scratch_row[b, k]
+                r2 = scratch_row[b, h + k]
+                s1 = row_cursor1[b, r1]
+                s2 = row_cursor2[b, r2]
+                pair_p[b, s1] = scratch_p[b, k]
+                pair_q[b, s1] = scratch_q[b, k]
+                pair_p[b, s2] = scratch_p[b, h + k]
+                pair_q[b, s2] = scratch_q[b, h + k]
+                row_cursor1[b, r1] = s1 + 1
+                row_cursor2[b, r2] = s2 + 1
+            if m > 2 * h:
+                r2 = scratch_row[b, m - 1]
+                s2 = row_cursor2[b, r2]
+                pair_p[b, s2] = scratch_p[b, m - 1]
+                pair_q[b, s2] = scratch_q[b, m - 1]
             n_pairs[b] = m
             bump(b, C["list_rebuilds"], 1.0)
 
