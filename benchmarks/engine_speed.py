@@ -10,7 +10,8 @@ median is reported (the machines are shared and noisy). Compile time is reported
 These windows sample 0.3-0.55 s of the run; the cost of a step follows the number of impacts,
 which varies along a run (the wet layer's dense clusters), so the script also times what a user
 waits for: a whole 7 s paper run from a fresh start with ``tg.simulate`` (kernel already
-compiled), the figure the speed target is about (``--no-full-run`` skips it).
+prepared), the figure the speed target is about: the median of ``--full-repeats`` runs
+(``--no-full-run`` skips them).
 
     python benchmarks/engine_speed.py            # full report (~2 min)
     python benchmarks/engine_speed.py --quick    # smaller, ~30 s
@@ -94,21 +95,29 @@ def single(args):
     return rows
 
 
-def full_runs(duration: float = 7.0):
-    """Wall seconds of whole paper runs (``tg.simulate``, one thread, kernel compiled)."""
+def full_runs(duration: float = 7.0, repeats: int = 3):
+    """Wall seconds of whole paper runs (``tg.simulate``, one thread, kernel prepared):
+    median and all ``repeats`` runs, dry and wet alternating."""
     import taichi_grains as tg
 
     tg.init(threads=1)
-    rows = []
-    for law in ("dry", "wet"):
-        c = paper_config(law, duration=duration)
+    configs = {law: paper_config(law, duration=duration) for law in ("dry", "wet")}
+    for c in configs.values():
         tg.simulate(c.replace(duration=0.01))  # compile (or load the cached kernel)
-        t0 = time.perf_counter()
-        traj = tg.simulate(c)
-        wall = time.perf_counter() - t0
+    walls = {law: [] for law in configs}
+    last = {}
+    for _ in range(repeats):
+        for law, c in configs.items():
+            t0 = time.perf_counter()
+            last[law] = tg.simulate(c)
+            walls[law].append(time.perf_counter() - t0)
+    rows = []
+    for law, traj in last.items():
         steps = traj.metadata["steps"]
         counters = traj.metadata["counters"]
-        rows.append({"law": law, "wall_s": wall, "us_per_step": wall / steps * 1e6,
+        wall = statistics.median(walls[law])
+        rows.append({"law": law, "wall_s": wall, "walls": walls[law],
+                     "us_per_step": wall / steps * 1e6,
                      "impacts_per_step": counters["pair_collisions"] / steps,
                      "rebuilds_per_step": counters["list_rebuilds"] / steps})
     return rows
@@ -139,6 +148,8 @@ def main():
     p.add_argument("--law", default="dry", help=argparse.SUPPRESS)
     p.add_argument("--json", action="store_true", help=argparse.SUPPRESS)
     p.add_argument("--no-full-run", action="store_true", help="skip the whole 7 s paper runs")
+    p.add_argument("--full-repeats", type=int, default=None,
+                   help="whole runs per law (default 3, --quick 1)")
     args = p.parse_args()
     args.frames = args.frames or (35 if args.quick else 175)
     args.repeats = args.repeats or (3 if args.quick else 5)
@@ -157,11 +168,14 @@ def main():
               f" {r['first_launch_s']:16.2f}")
     if not args.no_full_run:
         duration = 1.0 if args.quick else 7.0
-        print(f"\nwhole {duration:g} s paper runs from a fresh start (tg.simulate, one core):")
-        for r in full_runs(duration):
+        repeats = args.full_repeats or (1 if args.quick else 3)
+        print(f"\nwhole {duration:g} s paper runs from a fresh start (tg.simulate, one core;"
+              f" median of {repeats}):")
+        for r in full_runs(duration, repeats):
+            runs = ", ".join(f"{w:.1f}" for w in r["walls"])
             print(f"  {r['law']:4} {r['wall_s']:6.1f} s wall  ({r['us_per_step']:.2f} us/step,"
                   f" {r['impacts_per_step']:.1f} pair impacts and {r['rebuilds_per_step']:.3f}"
-                  " list builds per step)")
+                  f" list builds per step; runs: {runs} s)")
     results = {}
     for threads in (1, 2):
         cmd = [sys.executable, __file__, "--threads", str(threads), "--batch", str(args.batch),

@@ -57,6 +57,16 @@ def _geometry_key(c: SimulationConfig):
     return (c.diameter, c.width, c.height, c.periodic_z, c.precision)
 
 
+def clear_engines():
+    """Free the kept engines (their fields); the next run of each geometry prepares anew."""
+    from .engine import backend
+
+    while _engines:
+        key, engine = _engines.popitem()
+        if key[0] == backend.generation():
+            engine.free()
+
+
 def _engine(key, n_systems: int, n_max: int, chunk: int, record_dtype):
     """A ``BatchEngine`` for this geometry and size: a cached one if it exists (``load`` resets
     all of its state), else a new one, kept for the next call (least recently used dropped)."""
@@ -210,6 +220,7 @@ def stream(configs: Sequence[SimulationConfig], on_chunk: Callable, *,
                         frames_total += m
             bar.update(frames_total)
         run_time = _time.perf_counter() - t_run
+        engine.release_frames()
         codes, particles, values, steps = engine.status_info()
         counters = engine.counter_values()
         final_pos, final_vel = engine.state()

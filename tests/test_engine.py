@@ -309,6 +309,29 @@ def test_chunking_does_not_change_the_trajectory(monkeypatch):
     assert np.array_equal(whole.final_velocity, chunked.final_velocity)
 
 
+def test_a_reused_engine_runs_exactly_like_a_fresh_one(monkeypatch):
+    """Engines are kept between runs; ``load`` must reset every bit of state they carry."""
+    from taichi_grains import driver
+
+    a = tg.SimulationConfig(duration=0.02, restitution=tg.WetRestitution(), seed=6)
+    b = a.replace(gamma=22.0, restitution=tg.DryRestitution(), seed=7, n_sweeps=2)
+    driver.clear_engines()
+    fresh = tg.simulate(a)
+    assert len(driver._engines) == 1
+    tg.simulate(b)  # same geometry: runs on the same engine and leaves b's state in it
+    assert len(driver._engines) == 1
+    reused = tg.simulate(a)
+    assert np.array_equal(fresh.position, reused.position)
+    assert np.array_equal(fresh.final_velocity, reused.final_velocity)
+    assert fresh.metadata["counters"] == reused.metadata["counters"]
+    # A full cache drops (and frees) the least recently used engine.
+    monkeypatch.setattr(driver, "ENGINE_CACHE_SIZE", 1)
+    tg.simulate(a.replace(width=150 * D, n_particles=300))
+    assert len(driver._engines) == 1
+    again = tg.simulate(a)
+    assert np.array_equal(fresh.position, again.position)
+
+
 def test_determinism_and_batching_are_bitwise():
     a = tg.SimulationConfig(duration=0.02, restitution=tg.DryRestitution(), seed=4)
     b = a.replace(gamma=20.0, restitution=tg.WetRestitution(), seed=5)

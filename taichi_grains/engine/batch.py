@@ -733,6 +733,11 @@ class BatchEngine:
         self._advance(n_frames, self._frames)
         return self.frames_done.to_numpy()
 
+    def release_frames(self):
+        """Drop the frame buffer (a kept engine then holds no frame memory until it runs)."""
+        self.K = 0
+        self._frames = np.zeros((self.B, 0, 2, self.NM, 2), dtype=self.record_dtype)
+
     def frames(self):
         """Frames of the last ``advance``: position and velocity, (B, K, NM, 2) each.
 
