@@ -186,6 +186,30 @@ def test_escape_and_nan_messages_name_the_fix(code, needle):
         assert "n_sweeps" in msg and "0.02 m" in msg
 
 
+def test_a_nan_stops_the_engine_before_the_frame_is_recorded():
+    """Engine level (the public API validates inputs): a NaN velocity put into one particle
+    stops that system with STATUS_NAN naming the particle within CHECK_EVERY steps; the frame
+    is not recorded, and a healthy system in the same batch runs on."""
+    from taichi_grains.engine import BatchEngine
+    from taichi_grains.engine.batch import CHECK_EVERY
+    from taichi_grains.placement import initial_state
+
+    tg.init()
+    c = tg.SimulationConfig(n_particles=50, width=40 * D, duration=0.01)
+    pos, vel = initial_state(c)
+    bad = vel.copy()
+    bad[17, 1] = np.nan
+    eng = BatchEngine(2, c.n_particles, diameter=c.diameter, width=c.width, height=c.height,
+                      periodic_z=False, precision="f64", chunk_frames=4)
+    eng.load([driver._system_parameters(c, pos, bad), driver._system_parameters(c, pos, vel)])
+    done = eng.advance(4)
+    codes, particles, _, steps = eng.status_info()
+    eng.free()
+    assert done.tolist() == [0, 4]
+    assert codes.tolist() == [STATUS_NAN, 0] and particles[0] == 17
+    assert steps[0] <= CHECK_EVERY
+
+
 # ----------------------------------------------------------------------------- wet bed, Gamma < 1
 def test_wet_bed_vibrated_below_takeoff_does_not_sink():
     """3.5 rows of wet grains on a plate at Gamma = 0.8 (no take-off: the plate never

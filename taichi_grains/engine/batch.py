@@ -15,7 +15,8 @@ One time step of one system (PHYSICS.md §6; paper, Methods):
 
    with e_n = e(|u_n|) of the current u_n; then bottom and lid impacts with the velocity
    relative to the moving wall (§2.2), v' = v - (1 + e_n) u_n n - (1 - e_t) u_t;
-4. checks: NaN, a particle outside the container, a particle moving > 0.25 d per step.
+4. checks, every ``CHECK_EVERY`` steps and before every recorded frame: NaN, a particle
+   outside the container, a particle moving > 0.25 d per step.
 
 Overlap correction. ``backoff``: colliding bodies go back along their pre-impact relative path
 to the contact time tau and forward with the new velocities: r += (v' - v) tau for a pair (linear
@@ -60,6 +61,11 @@ SKIN = 0.5
 # Pair-list capacity per particle; half-stencil neighbours within 1.5 d are <= 3 in a packing.
 PAIRS_PER_PARTICLE = 8
 TOO_FAST_FRACTION = 0.25
+BIG = 1e300  # |value| below this, else NaN or infinite
+# Steps between checks of the state (NaN, escape, speed); every recorded frame is checked too.
+# A check every step cost ~6% of a wet step (measured); a particle faster than
+# TOO_FAST_FRACTION d per step for fewer steps than this can go unreported.
+CHECK_EVERY = 8
 
 # Per-system counters, accumulated over the whole run (index into the ``counters`` field).
 COUNTER_NAMES = (
@@ -548,7 +554,10 @@ class BatchEngine:
             outside = False
             if ti.static(not PZ):
                 outside = zi - zw < -escape_slack or zi - zw > Lz + escape_slack
-            if not (xi == xi and zi == zi and vxi == vxi and vzi == vzi):
+            # A NaN fails every comparison. (Not "v == v": Taichi folds that to true.)
+            finite = (ti.abs(xi) < BIG) & (ti.abs(zi) < BIG) & (ti.abs(vxi) < BIG) & (
+                ti.abs(vzi) < BIG)
+            if not finite:
                 code = STATUS_NAN
             elif outside:
                 code = STATUS_ESCAPED
@@ -562,24 +571,30 @@ class BatchEngine:
                 status_value[b] = value
 
         @ti.func
-        def walls_and_checks(b, n, zw, vw, omega, dt, e_t, v_rest, g, kind, a0, a1, a2, backoff,
-                             last):
-            # One loop over the particles: wall impacts, and on the last sweep the checks and
-            # the mean velocity that predicts the next step's mean displacement.
-            # Two loops: fused into one, the wall loop ran ~2x slower (measured).
+        def mean_velocity(b, n):
+            # Predicts the next step's mean displacement (the rebuild test's common shift).
+            svx = 0.0
+            svz = 0.0
+            for i in range(n):
+                svx += vx[b, i]
+                svz += vz[b, i]
+            mean_v[b, 0] = svx / n
+            mean_v[b, 1] = svz / n
+
+        @ti.func
+        def wall_now(b):
+            # Container bottom [m] at the time of the last completed step (0 if z is periodic).
+            zw = 0.0
             if ti.static(not PZ):
-                for i in range(n):
-                    wall_impact(b, i, zw, vw, omega, dt, e_t, v_rest, g, kind, a0, a1, a2,
-                                backoff)
-            if last:
-                svx = 0.0
-                svz = 0.0
-                for i in range(n):
-                    check_particle(b, i, zw, dt)
-                    svx += vx[b, i]
-                    svz += vz[b, i]
-                mean_v[b, 0] = svx / n
-                mean_v[b, 1] = svz / n
+                zw = container_z(b, ti.cast(step_count[b], ti.f64) * params[b, P["dt"]])
+            return zw
+
+        @ti.func
+        def check_all(b):
+            # Every check on every particle: every CHECK_EVERY steps and before each frame.
+            zw = wall_now(b)
+            for i in range(iparams[b, IP["n"]]):
+                check_particle(b, i, zw, params[b, P["dt"]])
 
         @ti.func
         def step(b):
@@ -635,14 +650,18 @@ class BatchEngine:
             if ti.sqrt(first2) + ti.sqrt(second2) > skin_length or n_pairs[b] < 0:
                 build_pairs(b, n, zw)
             n_sweeps = iparams[b, IP["n_sweeps"]]
-            for sweep in range(n_sweeps):
+            for _ in range(n_sweeps):
                 sweep_pairs(b, dt, e_t, v_rest, iparams[b, IP["pair_kind"]],
                             params[b, P["pair_p0"]], params[b, P["pair_p1"]],
                             params[b, P["pair_p2"]], backoff)
-                walls_and_checks(b, n, zw, vw, params[b, P["omega"]], dt, e_t, v_rest, g,
-                                 iparams[b, IP["wall_kind"]], params[b, P["wall_p0"]],
-                                 params[b, P["wall_p1"]], params[b, P["wall_p2"]], backoff,
-                                 sweep == n_sweeps - 1)
+                if ti.static(not PZ):
+                    for i in range(n):
+                        wall_impact(b, i, zw, vw, params[b, P["omega"]], dt, e_t, v_rest, g,
+                                    iparams[b, IP["wall_kind"]], params[b, P["wall_p0"]],
+                                    params[b, P["wall_p1"]], params[b, P["wall_p2"]], backoff)
+            mean_velocity(b, n)
+            if step_count[b] % CHECK_EVERY == 0:
+                check_all(b)
 
         @ti.func
         def record(b, k, out: ti.template()):
@@ -664,6 +683,8 @@ class BatchEngine:
                         for _ in range(iparams[b, IP["steps_per_frame"]]):
                             if status[b] == STATUS_OK:
                                 step(b)
+                        if status[b] == STATUS_OK:
+                            check_all(b)
                         if status[b] == STATUS_OK:
                             record(b, k, out)
                             done += 1
