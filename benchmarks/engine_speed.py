@@ -148,6 +148,8 @@ def main():
     p.add_argument("--law", default="dry", help=argparse.SUPPRESS)
     p.add_argument("--json", action="store_true", help=argparse.SUPPRESS)
     p.add_argument("--no-full-run", action="store_true", help="skip the whole 7 s paper runs")
+    p.add_argument("--batch-rounds", type=int, default=None,
+                   help="alternating 1-/2-thread rounds of simulate_many (default 3, --quick 1)")
     p.add_argument("--full-repeats", type=int, default=None,
                    help="whole runs per law (default 3, --quick 1)")
     args = p.parse_args()
@@ -176,20 +178,27 @@ def main():
             print(f"  {r['law']:4} {r['wall_s']:6.1f} s wall  ({r['us_per_step']:.2f} us/step,"
                   f" {r['impacts_per_step']:.1f} pair impacts and {r['rebuilds_per_step']:.3f}"
                   f" list builds per step; runs: {runs} s)")
-    results = {}
-    for threads in (1, 2):
-        cmd = [sys.executable, __file__, "--threads", str(threads), "--batch", str(args.batch),
-               "--frames", str(args.frames), "--repeats", str(args.repeats),
-               "--warm", str(args.warm)]
-        out = subprocess.run(cmd, capture_output=True, text=True, check=True).stdout
-        results[threads] = json.loads(out.strip().splitlines()[-1])
-    speedup = results[2]["system_steps_per_s"] / results[1]["system_steps_per_s"]
-    print(f"\nsimulate_many, B = {args.batch} dry systems (Gamma 20..35):")
-    for threads, r in results.items():
-        print(f"  {threads} thread(s): {r['system_steps_per_s'] / 1e3:8.1f} k system-steps/s"
-              f"  ({r['us_per_system_step']:.2f} us per system-step)")
-    print(f"  speed-up 2 threads / 1 thread: {speedup:.2f}x")
-
+    # The 1- and 2-thread runs alternate over a few rounds (the machine's speed drifts); the
+    # speed-up is the median of the per-round ratios.
+    rounds = args.batch_rounds or (1 if args.quick else 3)
+    results = {1: [], 2: []}
+    for _ in range(rounds):
+        for threads in (1, 2):
+            cmd = [sys.executable, __file__, "--threads", str(threads), "--batch",
+                   str(args.batch), "--frames", str(args.frames), "--repeats",
+                   str(args.repeats), "--warm", str(args.warm)]
+            out = subprocess.run(cmd, capture_output=True, text=True, check=True).stdout
+            results[threads].append(json.loads(out.strip().splitlines()[-1]))
+    ratios = [two["system_steps_per_s"] / one["system_steps_per_s"]
+              for one, two in zip(results[1], results[2])]
+    print(f"\nsimulate_many, B = {args.batch} dry systems (Gamma 20..35; median of {rounds}"
+          " alternating rounds):")
+    for threads, rs in results.items():
+        rate = statistics.median(r["system_steps_per_s"] for r in rs)
+        print(f"  {threads} thread(s): {rate / 1e3:8.1f} k system-steps/s"
+              f"  ({1e6 / rate:.2f} us per system-step)")
+    print(f"  speed-up 2 threads / 1 thread: {statistics.median(ratios):.2f}x"
+          f"  (rounds: {', '.join(f'{r:.2f}' for r in ratios)})")
 
 if __name__ == "__main__":
     main()
