@@ -34,11 +34,10 @@ Error measures
     ``seed noise`` row (the default setting with another seed) is the statistical floor below
     which the paper-scene errors mean nothing.
 
-Timing: ``run_seconds`` includes the JIT compile of the first launch. The compile is excluded by
-extrapolating from the launches after the first: t = (run - first_launch) * F / (F - F_1), with
-F frames and F_1 frames done in the first launch (every run here has F > 2 F_1).
+Timing: ``run_seconds`` of each run, the engine prepared and compiled beforehand by a two-frame
+run of the same config (the driver keeps engines), so it is stepping and recording only.
 
-Usage: ``python benchmarks/work_precision.py`` (full, ~15 min of one loaded core) or ``--quick``
+Usage: ``python benchmarks/work_precision.py`` (full, ~4 min of one core) or ``--quick``
 (< 60 s, a smoke run with the default family at two dt only). Writes
 ``renders/work_precision.{png,md,json}`` (quick: ``renders/work_precision_quick.*``).
 """
@@ -55,7 +54,6 @@ from pathlib import Path
 import numpy as np
 
 import taichi_grains as tg
-from taichi_grains import driver
 from taichi_grains.analysis import fit_gaussian_peak, power_spectrum, rescaled_temperature
 from taichi_grains.reference import enskog_frequency, simulate_ball, square_box_side
 
@@ -74,22 +72,16 @@ STYLE = {"default": ("C0", "o"), "push": ("C1", "s"), "sweeps3": ("C2", "^"),
 
 # ----------------------------------------------------------------------------- helpers
 def run(config, initial_state=None, record_dtype=np.float64):
-    """simulate() plus the compile-free wall time [s]."""
+    """simulate() and its wall time [s] without kernel preparation or compile.
+
+    A two-frame run of the same config first prepares the engine (and compiles its kernel); the
+    driver keeps it, so the timed run reuses it and ``run_seconds`` is stepping only.
+    """
+    tg.simulate(config.replace(duration=2 * config.frame_interval), initial_state=initial_state,
+                record_dtype=record_dtype, progress=False)
     traj = tg.simulate(config, initial_state=initial_state, record_dtype=record_dtype,
                        progress=False)
-    m = traj.metadata
-    frames = config.n_frames - 1
-    longest = max(frames, 1)
-    chunk = 1 << max(0, (longest - 1).bit_length())
-    per_frame = config.n_particles * 4 * np.dtype(record_dtype).itemsize
-    chunk = int(max(1, min(chunk, driver.CHUNK_BUFFER_BYTES // per_frame,
-                           driver.MAX_CHUNK_FRAMES)))
-    first = min(chunk, frames)
-    if frames > first:
-        wall = (m["run_seconds"] - m["first_launch_seconds"]) * frames / (frames - first)
-    else:  # one launch only: no compile-free estimate; report the whole (upper bound)
-        wall = m["run_seconds"]
-    return traj, float(wall)
+    return traj, float(traj.metadata["run_seconds"])
 
 
 def _nearest_error(times, ref_times):

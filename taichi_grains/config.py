@@ -111,7 +111,10 @@ class SimulationConfig:
         ``"push"``: push overlapping pairs apart by half the overlap each and clamp to walls.
         In both modes a residual overlap is pushed apart.
     precision : str
-        ``"f64"`` (default, the reference) or ``"f32"`` for the engine's state.
+        ``"f64"`` (default, the reference) or ``"f32"`` for the engine's state. f32 is not
+        faster on the CPU and fails at small steps: the fall per step g dt^2 nears the f32
+        resolution of z (at dt = 5e-6 s the e = 0 ball lands 53 degrees of phase late;
+        ``benchmarks/work_precision.py``).
     placement : str
         Initial positions: ``"random"`` (non-overlapping random sequential placement from
         ``seed``) or ``"lattice"`` (triangular rows from the bottom, jittered by ``seed``).

@@ -11,9 +11,11 @@ fly instead of keeping whole trajectories.
 from __future__ import annotations
 
 import sys
+import threading
 import time as _time
 from collections import OrderedDict
 from collections.abc import Callable, Sequence
+from contextlib import contextmanager
 
 import numpy as np
 
@@ -30,6 +32,7 @@ MAX_CHUNK_FRAMES = 1024
 # AST transform runs even when the compiled kernel comes from the offline cache).
 ENGINE_CACHE_SIZE = 4
 _engines: OrderedDict = OrderedDict()
+_engines_lock = threading.Lock()
 
 __all__ = ["init", "simulate", "simulate_many", "stream", "InitialState"]
 
@@ -61,29 +64,42 @@ def clear_engines():
     """Free the kept engines (their fields); the next run of each geometry prepares anew."""
     from .engine import backend
 
-    while _engines:
-        key, engine = _engines.popitem()
-        if key[0] == backend.generation():
-            engine.free()
+    with _engines_lock:
+        while _engines:
+            key, engine = _engines.popitem()
+            if key[0] == backend.generation():
+                engine.free()
 
 
-def _engine(key, n_systems: int, n_max: int, chunk: int, record_dtype):
-    """A ``BatchEngine`` for this geometry and size: a cached one if it exists (``load`` resets
-    all of its state), else a new one, kept for the next call (least recently used dropped)."""
+@contextmanager
+def _borrowed_engine(key, n_systems: int, n_max: int, chunk: int, record_dtype):
+    """A ``BatchEngine`` for this geometry and size, for the duration of the ``with``: a kept
+    one if there is one (``load`` resets all of its state), else a new one. Afterwards it is
+    kept for the next run (least recently used dropped); while in use no one else gets it."""
     from .engine import BatchEngine, backend
 
     full = (backend.generation(), key, n_systems, n_max, np.dtype(record_dtype).str)
-    for k in [k for k in _engines if k[0] != backend.generation()]:
-        del _engines[k]  # Taichi was re-initialised: those fields are gone
-    engine = _engines.pop(full, None)
+    with _engines_lock:
+        for k in [k for k in _engines if k[0] != backend.generation()]:
+            del _engines[k]  # Taichi was re-initialised: those fields are gone
+        engine = _engines.pop(full, None)
     if engine is None:
         engine = BatchEngine(n_systems, n_max, diameter=key[0], width=key[1], height=key[2],
                              periodic_z=key[3], precision=key[4], chunk_frames=chunk,
                              record_dtype=record_dtype)
-        while len(_engines) >= ENGINE_CACHE_SIZE:
-            _engines.popitem(last=False)[1].free()
-    _engines[full] = engine
-    return engine
+    try:
+        yield engine
+    finally:
+        engine.release_frames()
+        with _engines_lock:
+            if full[0] != backend.generation():
+                pass  # re-initialised meanwhile: nothing to keep
+            elif full in _engines:  # a concurrent run kept one of the same shape
+                engine.free()
+            else:
+                _engines[full] = engine
+                while len(_engines) > ENGINE_CACHE_SIZE:
+                    _engines.popitem(last=False)[1].free()
 
 
 def _system_parameters(c: SimulationConfig, pos, vel) -> dict:
@@ -191,39 +207,38 @@ def stream(configs: Sequence[SimulationConfig], on_chunk: Callable, *,
         chunk = 1 << max(0, (max(longest, 1) - 1).bit_length())
         chunk = int(max(1, min(chunk, CHUNK_BUFFER_BYTES // per_frame, MAX_CHUNK_FRAMES)))
         t0 = _time.perf_counter()
-        engine = _engine(key, len(members), n_max, chunk, record_dtype)
-        engine.load([_system_parameters(c, p, v) for c, (p, v) in zip(members_cfg, states)])
-        setup = _time.perf_counter() - t0
-        for k, (p, v) in zip(members, states):
-            on_chunk(k, 0, p[None].astype(record_dtype), v[None].astype(record_dtype))
-            frames_total += 1
-        next_frame = [1] * len(members)
-        t_run = _time.perf_counter()
-        first_launch = None
-        while True:
-            status = engine.status.to_numpy()
-            left = engine.frames_left.to_numpy()
-            if not np.any((left > 0) & (status == 0)):
-                break
-            t_launch = _time.perf_counter()
-            done = engine.advance(chunk)
-            if first_launch is None:
-                first_launch = _time.perf_counter() - t_launch
-            if np.any(done > 0):
-                pos, vel = engine.frames()
-                for local, k in enumerate(members):
-                    m = int(done[local])
-                    if m:
-                        n = configs[k].n_particles
-                        on_chunk(k, next_frame[local], pos[local, :m, :n], vel[local, :m, :n])
-                        next_frame[local] += m
-                        frames_total += m
-            bar.update(frames_total)
-        run_time = _time.perf_counter() - t_run
-        engine.release_frames()
-        codes, particles, values, steps = engine.status_info()
-        counters = engine.counter_values()
-        final_pos, final_vel = engine.state()
+        with _borrowed_engine(key, len(members), n_max, chunk, record_dtype) as engine:
+            engine.load([_system_parameters(c, p, v) for c, (p, v) in zip(members_cfg, states)])
+            setup = _time.perf_counter() - t0
+            for k, (p, v) in zip(members, states):
+                on_chunk(k, 0, p[None].astype(record_dtype), v[None].astype(record_dtype))
+                frames_total += 1
+            next_frame = [1] * len(members)
+            t_run = _time.perf_counter()
+            first_launch = None
+            while True:
+                status = engine.status.to_numpy()
+                left = engine.frames_left.to_numpy()
+                if not np.any((left > 0) & (status == 0)):
+                    break
+                t_launch = _time.perf_counter()
+                done = engine.advance(chunk)
+                if first_launch is None:
+                    first_launch = _time.perf_counter() - t_launch
+                if np.any(done > 0):
+                    pos, vel = engine.frames()
+                    for local, k in enumerate(members):
+                        m = int(done[local])
+                        if m:
+                            n = configs[k].n_particles
+                            on_chunk(k, next_frame[local], pos[local, :m, :n], vel[local, :m, :n])
+                            next_frame[local] += m
+                            frames_total += m
+                bar.update(frames_total)
+            run_time = _time.perf_counter() - t_run
+            codes, particles, values, steps = engine.status_info()
+            counters = engine.counter_values()
+            final_pos, final_vel = engine.state()
         for local, k in enumerate(members):
             c = configs[k]
             info = {

@@ -332,6 +332,23 @@ def test_a_reused_engine_runs_exactly_like_a_fresh_one(monkeypatch):
     assert np.array_equal(fresh.position, again.position)
 
 
+def test_a_run_inside_a_stream_consumer_gets_its_own_engine():
+    """An engine in use is not handed out again: a run started from inside a consumer of a
+    stream of the same geometry must not disturb the outer run, nor be disturbed by it."""
+    a = tg.SimulationConfig(duration=0.02, restitution=tg.WetRestitution(), seed=8)
+    plain = tg.simulate(a)
+    inner, outer = [], np.empty_like(plain.position)
+
+    def consume(k, first, pos, vel):
+        outer[first:first + len(pos)] = pos
+        if first > 0 and not inner:
+            inner.append(tg.simulate(a))
+
+    tg.stream([a], consume)
+    assert inner and np.array_equal(inner[0].position, plain.position)
+    assert np.array_equal(outer, plain.position)
+
+
 def test_determinism_and_batching_are_bitwise():
     a = tg.SimulationConfig(duration=0.02, restitution=tg.DryRestitution(), seed=4)
     b = a.replace(gamma=20.0, restitution=tg.WetRestitution(), seed=5)
