@@ -8,8 +8,9 @@ the lowest Gamma of each regime per f, and overlays the completely inelastic sin
 
 Default (full) grid: f = 30, 40, ..., 90 Hz (7 values) x Gamma = 5, 7.5, ..., 40 (15 values) =
 105 points. Cost estimate: a 7 s wet point is 0.7-1.6 M steps (dt shrinks as v0 = Gamma g / 2 pi f
-grows), ~32 us/step at N = 700 on one core, i.e. ~25-50 s per point; 105 points on 2 cores is
-therefore roughly 25-40 min (the script prints its own step-count estimate before it starts).
+grows), ~27 us/step at N = 700 on one core (measured over the whole grid), i.e. ~20-45 s per
+point; 105 points on 2 cores took 1125 s (the script prints its own step-count estimate before it
+starts).
 Gamma steps of 2.5 resolve the tripling band edges to +-1.25; finer steps double the cost.
 
 ``--quick``: 2 x 3 points, N = 100 in a 50 d wide container, 0.5 s, transient 0.2 s (< 60 s).
@@ -40,6 +41,9 @@ from taichi_grains.sweep import period_bands
 from taichi_grains.trajectory import atomic_write
 
 D = 0.8e-3
+# Engine cost for the estimate printed at the start: wet, N = 700, one core, averaged over the
+# whole default grid (84 M steps in 1125 s on 2 cores, engine of session 3).
+US_PER_STEP = 27.0
 
 FULL = {"frequency": [30.0, 40.0, 50.0, 60.0, 70.0, 80.0, 90.0],
         "gamma": [5.0 + 2.5 * k for k in range(15)]}
@@ -106,9 +110,9 @@ def main(argv=None) -> int:
     cores = os.cpu_count() or 1
     configs = [base.replace(frequency=f, gamma=g) for g in grid["gamma"]
                for f in grid["frequency"]]
-    minutes = estimate_seconds(configs, 32.0, cores) / 60
-    print(f"{name}: {len(configs)} points, estimated {minutes:.1f}"
-          f" min of engine time on {cores} cores (32 us/step at N = 700, wet)", flush=True)
+    minutes = estimate_seconds(configs, US_PER_STEP, cores) / 60
+    print(f"{name}: {len(configs)} points, estimated {minutes:.1f} min of engine time on"
+          f" {cores} cores ({US_PER_STEP:g} us/step at N = 700, wet)", flush=True)
 
     executor = None
     if args.dask:
