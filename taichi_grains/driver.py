@@ -203,9 +203,8 @@ def stream(configs: Sequence[SimulationConfig], on_chunk: Callable, *,
         item = np.dtype(record_dtype).itemsize
         per_frame = len(members) * n_max * 4 * item
         longest = max(c.n_frames for c in members_cfg) - 1
-        # Chunk lengths come from a few powers of two: each distinct field shape is a compile.
-        chunk = 1 << max(0, (max(longest, 1) - 1).bit_length())
-        chunk = int(max(1, min(chunk, CHUNK_BUFFER_BYTES // per_frame, MAX_CHUNK_FRAMES)))
+        # The frame buffer is a kernel argument, so any chunk length runs on the same kernel.
+        chunk = int(max(1, min(longest, CHUNK_BUFFER_BYTES // per_frame, MAX_CHUNK_FRAMES)))
         t0 = _time.perf_counter()
         with _borrowed_engine(key, len(members), n_max, chunk, record_dtype) as engine:
             engine.load([_system_parameters(c, p, v) for c, (p, v) in zip(members_cfg, states)])

@@ -694,11 +694,7 @@ class BatchEngine:
         @ti.kernel
         def rebuild_lists():
             for b in range(B):
-                t = ti.cast(step_count[b], ti.f64) * params[b, P["dt"]]
-                zw = 0.0
-                if ti.static(not PZ):
-                    zw = container_z(b, t)
-                build_pairs(b, iparams[b, IP["n"]], zw)
+                build_pairs(b, iparams[b, IP["n"]], wall_now(b))
 
         self._advance = advance
         self._rebuild_lists = rebuild_lists
