@@ -6,7 +6,7 @@ Importing the package does not import Taichi or initialise a backend; ``init`` (
 
 from .config import SimulationConfig
 from .errors import ConfigError, SimulationError
-from .laws import ConstantRestitution, DryRestitution, WetRestitution
+from .laws import ConstantRestitution, CoulombFriction, DryRestitution, WetRestitution
 from .placement import InitialState
 from .sweep import SweepResult, sweep
 from .trajectory import Trajectory
@@ -18,6 +18,7 @@ __all__ = [
     "ConfigError",
     "SimulationError",
     "ConstantRestitution",
+    "CoulombFriction",
     "DryRestitution",
     "WetRestitution",
     "Trajectory",

@@ -8,7 +8,7 @@ import time
 
 from .config import SimulationConfig
 from .errors import ConfigError, SimulationError
-from .laws import law_by_name
+from .laws import CoulombFriction, law_by_name
 
 
 def _simulate_parser(sub):
@@ -29,6 +29,16 @@ def _simulate_parser(sub):
     p.add_argument("--kappa", type=float, default=0.1, help="dry: kappa [(s/m)^(1/5)]")
     p.add_argument("--e", type=float, default=1.0, help="constant: e [-]")
     p.add_argument("--e-t", type=float, default=d.tangential_restitution, help="e_t [-]")
+    p.add_argument("--mu", type=float, default=None,
+                   help="rough spheres: Coulomb friction mu [-] (spin on; default: smooth)")
+    p.add_argument("--beta0", type=float, default=None,
+                   help="rough spheres: tangential restitution of a sticking contact [-]"
+                        " (default 0.35)")
+    p.add_argument("--wall-mu", type=float, default=None,
+                   help="walls: mu [-] (default: the same rule as pairs)")
+    p.add_argument("--wall-beta0", type=float, default=None, help="walls: beta0 [-]")
+    p.add_argument("--inertia-factor", type=float, default=d.inertia_factor,
+                   help="q in I = q m (d/2)^2 [-] (2/5: solid sphere)")
     p.add_argument("--rest-velocity", type=float, default=None, help="[m/s]; default 2 g dt")
     p.add_argument("--duration", type=float, default=d.duration, help="[s]")
     p.add_argument("--frames-per-cycle", type=int, default=d.frames_per_cycle, help="M [-]")
@@ -51,7 +61,20 @@ def _config_from_args(a) -> SimulationConfig:
         "dry": dict(kappa=a.kappa),
         "constant": dict(e=a.e),
     }[a.law]
+    default_beta0 = CoulombFriction().beta0
+
+    def friction(mu, beta0, name):
+        if mu is None:
+            if beta0 is not None:
+                raise ConfigError(f"--{name}beta0 = {beta0} needs --{name}mu: beta0 only acts"
+                                  f" on rough spheres. Add --{name}mu (e.g. 0.5).")
+            return None
+        return CoulombFriction(mu=mu, beta0=default_beta0 if beta0 is None else beta0)
+
     return SimulationConfig(
+        friction=friction(a.mu, a.beta0, ""),
+        wall_friction=friction(a.wall_mu, a.wall_beta0, "wall-"),
+        inertia_factor=a.inertia_factor,
         n_particles=a.n_particles, diameter=a.diameter, density=a.density, width=a.width,
         height=a.height, frequency=a.frequency, gamma=a.gamma,
         restitution=law_by_name(a.law, **law_params), tangential_restitution=a.e_t,

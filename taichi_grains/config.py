@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 from .errors import ConfigError
 from .laws import (
     ConstantRestitution,
+    CoulombFriction,
     DryRestitution,
     RestitutionLaw,
     WetRestitution,
@@ -35,7 +36,10 @@ from .laws import (
 # 3 -> 4: round-off-level changes for speed (one reciprocal for the contact normal, the
 # approach test on g . dr, no residual push below 64 eps d^2 after a back-off, the rebuild
 # shift predicted from the last step); the physics is unchanged (README, "Engine revisions").
-ENGINE_REVISION = 4
+# 4 -> 5: rough spheres (friction, spin) added as a separately compiled kernel; smooth
+# trajectories are bit for bit those of revision 4 (tested: the friction=None kernel is
+# unchanged, and mu = 0 on the rough kernel reproduces it exactly).
+ENGINE_REVISION = 5
 
 OVERLAP_CORRECTIONS = ("backoff", "push")
 PRECISIONS = ("f64", "f32")
@@ -91,8 +95,20 @@ class SimulationConfig:
         Law for impacts on the bottom and the lid; ``None`` uses ``restitution`` (the paper: "The
         same rule is applied to particle-wall collisions").
     tangential_restitution : float
-        e_t, the factor on the tangential relative velocity in every impact, 0..1 [-]. The paper
-        does not state it; 1 (smooth) is the default (PHYSICS.md §2.5).
+        e_t, the factor on the tangential relative velocity in every impact, 0..1 [-], for
+        spheres that do not spin. The paper does not state it; 1 (smooth) is the default
+        (docs/model.md). Must stay 1 with ``friction``: a rough sphere's tangential loss is
+        set by mu and beta0, and the two rules would contradict each other.
+    friction : CoulombFriction or None
+        Rough spheres that spin about y: Coulomb friction mu with tangential restitution beta0
+        for pair impacts (docs/model.md, "Rough spheres"). ``None`` (default): smooth spheres,
+        no rotation, the paper's stated model.
+    wall_friction : CoulombFriction or None
+        The same for bottom and lid impacts; ``None`` uses ``friction`` (the paper: "the same
+        rule is applied to particle-wall collisions").
+    inertia_factor : float
+        q in the moment of inertia I = q m (d/2)^2, 0 < q <= 1 [-]; 2/5 is a solid sphere,
+        1/2 a disk. Used only with friction.
     rest_velocity : float or None
         Rest rule: impacts with normal speed below it get e = 0 [m/s]. ``None`` means 2 g dt,
         which stops the chatter of a resting dry grain (PHYSICS.md finding 2); 0 disables it.
@@ -136,6 +152,9 @@ class SimulationConfig:
     restitution: RestitutionLaw = field(default_factory=WetRestitution)
     wall_restitution: RestitutionLaw | None = None
     tangential_restitution: float = 1.0
+    friction: CoulombFriction | None = None
+    wall_friction: CoulombFriction | None = None
+    inertia_factor: float = 0.4
     rest_velocity: float | None = None
     duration: float = 7.0
     frames_per_cycle: int = 50
@@ -193,6 +212,20 @@ class SimulationConfig:
         if not _is_real(e_t) or not 0.0 <= e_t <= 1.0:
             _fail("tangential_restitution", e_t, "", "it must be a number in [0, 1]",
                   "Use 1 for smooth spheres.")
+        for name in ("friction", "wall_friction"):
+            value = getattr(self, name)
+            if value is not None and not isinstance(value, CoulombFriction):
+                _fail(name, value, "", "it must be None or a CoulombFriction",
+                      f"For example {name}=tg.CoulombFriction(mu=0.5, beta0=0.35).")
+        if self.rough and e_t != 1.0:
+            _fail("tangential_restitution", e_t, "", "it must be 1 when friction is set: rough"
+                  " spheres lose tangential energy through mu and beta0, and a second"
+                  " tangential rule would contradict them",
+                  "Drop tangential_restitution, or set friction=None and wall_friction=None.")
+        q = self.inertia_factor
+        if not _is_real(q) or not 0.0 < q <= 1.0:
+            _fail("inertia_factor", q, "", "it must be a number in (0, 1] (I = q m a^2)",
+                  "Use 0.4 for a solid sphere, 0.5 for a disk.")
         if self.rest_velocity is not None and (
                 not _is_real(self.rest_velocity) or self.rest_velocity < 0):
             _fail("rest_velocity", self.rest_velocity, "m/s", "it must be None or a number >= 0",
@@ -262,6 +295,21 @@ class SimulationConfig:
         return self.amplitude * self.angular_frequency
 
     @property
+    def rough(self) -> bool:
+        """True when spheres spin: ``friction`` or ``wall_friction`` is set."""
+        return self.friction is not None or self.wall_friction is not None
+
+    @property
+    def wall_tangential_law(self) -> CoulombFriction | None:
+        """The friction rule used for bottom and lid impacts (None: smooth walls)."""
+        return self.friction if self.wall_friction is None else self.wall_friction
+
+    @property
+    def moment_of_inertia(self) -> float:
+        """I = q m (d/2)^2 [kg m^2]."""
+        return self.inertia_factor * self.mass * self.radius**2
+
+    @property
     def wall_law(self) -> RestitutionLaw:
         """The law used for bottom and lid impacts."""
         return self.restitution if self.wall_restitution is None else self.wall_restitution
@@ -316,8 +364,9 @@ class SimulationConfig:
     def to_dict(self) -> dict:
         data = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
         data["restitution"] = law_to_dict(self.restitution)
-        if self.wall_restitution is not None:
-            data["wall_restitution"] = law_to_dict(self.wall_restitution)
+        for name in ("wall_restitution", "friction", "wall_friction"):
+            if getattr(self, name) is not None:
+                data[name] = law_to_dict(getattr(self, name))
         return data
 
     def resolved(self) -> dict:
@@ -333,6 +382,9 @@ class SimulationConfig:
             "n_frames": self.n_frames,
             "restitution": self.restitution.describe(),
             "wall_restitution": self.wall_law.describe(),
+            "friction": self.friction.describe() if self.friction else "smooth",
+            "wall_friction": (self.wall_tangential_law.describe() if self.wall_tangential_law
+                              else "smooth"),
         }
 
     def to_json(self) -> str:
@@ -347,8 +399,9 @@ class SimulationConfig:
             raise ConfigError(f"SimulationConfig fields {sorted(unknown)} are unknown: known"
                               f" fields are {sorted(known)}.")
         data["restitution"] = law_from_dict(data["restitution"])
-        if data.get("wall_restitution") is not None:
-            data["wall_restitution"] = law_from_dict(data["wall_restitution"])
+        for name in ("wall_restitution", "friction", "wall_friction"):
+            if data.get(name) is not None:
+                data[name] = law_from_dict(data[name])
         return cls(**data)
 
     @classmethod

@@ -22,7 +22,7 @@ import numpy as np
 from . import __version__
 from .config import DEFAULT_STEP_FRACTION, SimulationConfig
 from .errors import ConfigError, SimulationError
-from .placement import InitialState, initial_state
+from .placement import InitialState, initial_spin, initial_state
 from .trajectory import Trajectory
 
 # Frame buffers of one launch stay below this size [bytes].
@@ -57,7 +57,9 @@ def _ensure_init():
 
 
 def _geometry_key(c: SimulationConfig):
-    return (c.diameter, c.width, c.height, c.periodic_z, c.precision)
+    # Everything compiled into a kernel: rough spheres get their own (spin) kernel, so the
+    # smooth kernel stays exactly what it was.
+    return (c.diameter, c.width, c.height, c.periodic_z, c.precision, c.rough)
 
 
 def clear_engines():
@@ -86,7 +88,7 @@ def _borrowed_engine(key, n_systems: int, n_max: int, chunk: int, record_dtype):
     if engine is None:
         engine = BatchEngine(n_systems, n_max, diameter=key[0], width=key[1], height=key[2],
                              periodic_z=key[3], precision=key[4], chunk_frames=chunk,
-                             record_dtype=record_dtype)
+                             record_dtype=record_dtype, rough=key[5])
     try:
         yield engine
     finally:
@@ -102,11 +104,18 @@ def _borrowed_engine(key, n_systems: int, n_max: int, chunk: int, record_dtype):
                     _engines.popitem(last=False)[1].free()
 
 
-def _system_parameters(c: SimulationConfig, pos, vel) -> dict:
+def _system_parameters(c: SimulationConfig, pos, vel, spin=None) -> dict:
     pair = c.restitution.kernel_parameters(diameter=c.diameter, density=c.density, pair=True)
     wall = c.wall_law.kernel_parameters(diameter=c.diameter, density=c.density, pair=False)
+    # A smooth contact of a rough engine: mu = 0 makes beta = -1 (no tangential impulse).
+    pair_f, wall_f = c.friction, c.wall_tangential_law
     return {
         "n": c.n_particles, "position": pos, "velocity": vel, "frames": c.n_frames - 1,
+        "angular_velocity": (np.zeros(c.n_particles) if spin is None else spin) if c.rough
+        else None,
+        "mu": pair_f.mu if pair_f else 0.0, "beta0": pair_f.beta0 if pair_f else -1.0,
+        "wall_mu": wall_f.mu if wall_f else 0.0,
+        "wall_beta0": wall_f.beta0 if wall_f else -1.0, "inertia_q": c.inertia_factor,
         "dt": c.time_step, "gravity": c.gravity, "omega": c.angular_frequency,
         "amplitude": c.amplitude, "e_t": c.tangential_restitution,
         "v_rest": c.resolved_rest_velocity,
@@ -164,15 +173,17 @@ def _status_error(c: SimulationConfig, code: int, particle: int, value: float, t
 
 def stream(configs: Sequence[SimulationConfig], on_chunk: Callable, *,
            initial_states: Sequence[InitialState | None] | None = None,
-           progress: bool | None = None, record_dtype=np.float32) -> list[dict]:
+           progress: bool | None = None, record_dtype=np.float32,
+           with_spin: bool = False) -> list[dict]:
     """Run ``configs`` and pass every chunk of frames to ``on_chunk``.
 
     ``on_chunk(index, first_frame, position, velocity)`` gets, for config ``index``, the frames
     ``first_frame .. first_frame + len(position) - 1`` as (frames, N, 2) arrays [m], [m/s] in the
-    lab frame; frame 0 (the initial state) comes first. The arrays are read-only views of the
+    lab frame; frame 0 (the initial state) comes first. With ``with_spin=True`` it is called as
+    ``on_chunk(index, first_frame, position, velocity, angular_velocity)`` with the spins
+    (frames, N) [rad/s] (None for smooth spheres). The arrays are read-only views of the
     engine's buffer, valid during the call only: copy what you keep. Returns one info dict per
-    config
-    (``status``, ``message``, ``frames``, counters, timings).
+    config (``status``, ``message``, ``frames``, counters, timings, final state).
     """
     configs = list(configs)
     if not configs:
@@ -198,7 +209,8 @@ def stream(configs: Sequence[SimulationConfig], on_chunk: Callable, *,
     frames_total = 0
     for key, members in groups.items():
         members_cfg = [configs[k] for k in members]
-        states = [initial_state(configs[k], initial_states[k]) for k in members]
+        states = [(*initial_state(configs[k], initial_states[k]),
+                   initial_spin(configs[k], initial_states[k])) for k in members]
         n_max = max(c.n_particles for c in members_cfg)
         item = np.dtype(record_dtype).itemsize
         per_frame = len(members) * n_max * 4 * item
@@ -207,10 +219,14 @@ def stream(configs: Sequence[SimulationConfig], on_chunk: Callable, *,
         chunk = int(max(1, min(longest, CHUNK_BUFFER_BYTES // per_frame, MAX_CHUNK_FRAMES)))
         t0 = _time.perf_counter()
         with _borrowed_engine(key, len(members), n_max, chunk, record_dtype) as engine:
-            engine.load([_system_parameters(c, p, v) for c, (p, v) in zip(members_cfg, states)])
+            engine.load([_system_parameters(c, p, v, w)
+                         for c, (p, v, w) in zip(members_cfg, states)])
             setup = _time.perf_counter() - t0
-            for k, (p, v) in zip(members, states):
-                on_chunk(k, 0, p[None].astype(record_dtype), v[None].astype(record_dtype))
+            for k, (p, v, w) in zip(members, states):
+                extra = ((w[None].astype(record_dtype) if configs[k].rough else None,)
+                         if with_spin else ())
+                on_chunk(k, 0, p[None].astype(record_dtype), v[None].astype(record_dtype),
+                         *extra)
                 frames_total += 1
             next_frame = [1] * len(members)
             t_run = _time.perf_counter()
@@ -225,19 +241,22 @@ def stream(configs: Sequence[SimulationConfig], on_chunk: Callable, *,
                 if first_launch is None:
                     first_launch = _time.perf_counter() - t_launch
                 if np.any(done > 0):
-                    pos, vel = engine.frames()
+                    pos, vel, spin = engine.frames()
                     for local, k in enumerate(members):
                         m = int(done[local])
                         if m:
                             n = configs[k].n_particles
-                            on_chunk(k, next_frame[local], pos[local, :m, :n], vel[local, :m, :n])
+                            extra = ((spin[local, :m, :n] if spin is not None else None,)
+                                     if with_spin else ())
+                            on_chunk(k, next_frame[local], pos[local, :m, :n], vel[local, :m, :n],
+                                     *extra)
                             next_frame[local] += m
                             frames_total += m
                 bar.update(frames_total)
             run_time = _time.perf_counter() - t_run
             codes, particles, values, steps = engine.status_info()
             counters = engine.counter_values()
-            final_pos, final_vel = engine.state()
+            final_pos, final_vel, final_spin = engine.state()
         for local, k in enumerate(members):
             c = configs[k]
             info = {
@@ -252,6 +271,7 @@ def stream(configs: Sequence[SimulationConfig], on_chunk: Callable, *,
                 "backend": backend_info,
                 "final_position": final_pos[local, :c.n_particles],
                 "final_velocity": final_vel[local, :c.n_particles],
+                "final_angular_velocity": final_spin[local, :c.n_particles],
                 "message": "",
             }
             if codes[local] != 0:
@@ -309,25 +329,31 @@ def simulate_many(configs: Sequence[SimulationConfig], *,
     configs = list(configs)
     buffers = [None] * len(configs)
 
-    def collect(k, first, pos, vel):
+    def collect(k, first, pos, vel, spin):
         if buffers[k] is None:
             c = configs[k]
             buffers[k] = (np.empty((c.n_frames, c.n_particles, 2), record_dtype),
-                          np.empty((c.n_frames, c.n_particles, 2), record_dtype))
+                          np.empty((c.n_frames, c.n_particles, 2), record_dtype),
+                          np.empty((c.n_frames, c.n_particles), record_dtype) if c.rough
+                          else None)
         buffers[k][0][first:first + len(pos)] = pos
         buffers[k][1][first:first + len(vel)] = vel
+        if spin is not None:
+            buffers[k][2][first:first + len(spin)] = spin
 
     infos = stream(configs, collect, initial_states=initial_states, progress=progress,
-                   record_dtype=record_dtype)
+                   record_dtype=record_dtype, with_spin=True)
     trajectories = []
-    for c, (pos, vel), info in zip(configs, buffers, infos):
+    for c, (pos, vel, spin), info in zip(configs, buffers, infos):
         f = info["frames"]
         t = np.arange(f) * c.frame_interval
         trajectories.append(Trajectory(
             time=t, position=pos[:f], velocity=vel[:f],
             container_z=c.amplitude * np.sin(c.angular_frequency * t), config=c,
             metadata=_metadata(c, info), final_position=info["final_position"],
-            final_velocity=info["final_velocity"]))
+            final_velocity=info["final_velocity"],
+            angular_velocity=None if spin is None else spin[:f],
+            final_angular_velocity=info["final_angular_velocity"] if c.rough else None))
     failed = [k for k, info in enumerate(infos) if info["status"] != 0]
     if failed:
         k = failed[0]

@@ -174,8 +174,45 @@ class WetRestitution:
                 f" ({self.stokes_convention})")
 
 
+@dataclass(frozen=True)
+class CoulombFriction:
+    """Rough spheres: Coulomb friction with a tangential restitution, and rotation.
+
+    The standard three-parameter impact model (normal restitution e_n from the normal law,
+    Coulomb friction coefficient mu, tangential restitution beta0; Walton 1993, Luding et al.,
+    PRE 58, 3416 (1998); docs/model.md "Rough spheres"). With s the tangential velocity of the
+    contact points (spin included), an impact maps s -> -beta s with
+
+        beta = min(beta0, -1 + mu (1 + e_n) (1 + 1/q) |g_n| / |s|),
+
+    beta0 where the contact sticks and the Coulomb bound |P_t| <= mu |P_n| where it slides;
+    beta = -1 is a smooth impact, +1 a perfectly rough (elastic) one. q is the moment-of-inertia
+    factor, ``SimulationConfig.inertia_factor``.
+
+    Parameters
+    ----------
+    mu : float
+        Coulomb friction coefficient, >= 0 [-]; 0 gives smooth spheres.
+    beta0 : float
+        Tangential restitution of a sticking contact, -1 <= beta0 <= 1 [-].
+    """
+
+    mu: float = 0.5
+    beta0: float = 0.35
+
+    def __post_init__(self):
+        _check_finite("CoulombFriction", "mu", self.mu, lo=0.0, lo_open=False,
+                      fix="Use 0 for smooth spheres; glass on glass is about 0.1 to 0.5.")
+        _check_finite("CoulombFriction", "beta0", self.beta0, lo=-1.0, lo_open=False, hi=1.0,
+                      fix="-1 is smooth, 0 stops the contact points, 1 is perfectly rough.")
+
+    def describe(self) -> str:
+        return f"coulomb mu={self.mu:g} beta0={self.beta0:g}"
+
+
 RestitutionLaw = ConstantRestitution | DryRestitution | WetRestitution
-LAW_CLASSES = {cls.__name__: cls for cls in (ConstantRestitution, DryRestitution, WetRestitution)}
+LAW_CLASSES = {cls.__name__: cls for cls in (ConstantRestitution, DryRestitution, WetRestitution,
+                                             CoulombFriction)}
 
 
 def law_to_dict(law: RestitutionLaw) -> dict:

@@ -31,10 +31,15 @@ class InitialState:
         Particle centres (x, z) [m].
     velocity : (N, 2) array or None
         Velocities [m/s]; None means at rest.
+    angular_velocity : (N,) array or None
+        Spins about +y [rad/s] (right-handed x, y, z with z up: omega > 0 turns z into x);
+        None means no spin. Non-zero spins need rough spheres (``SimulationConfig.friction``
+        or ``wall_friction``).
     """
 
     position: np.ndarray
     velocity: np.ndarray | None = None
+    angular_velocity: np.ndarray | None = None
 
 
 def random_positions(config: SimulationConfig) -> np.ndarray:
@@ -135,6 +140,26 @@ def initial_state(config: SimulationConfig, given: InitialState | None = None):
             config)
         return pos, np.zeros_like(pos)
     return validate_initial_state(config, given)
+
+
+def initial_spin(config: SimulationConfig, given: InitialState | None = None) -> np.ndarray:
+    """Angular velocities at t = 0, (N,) [rad/s]: zeros, or the user's, checked."""
+    n = config.n_particles
+    if given is None or given.angular_velocity is None:
+        return np.zeros(n)
+    spin = np.asarray(given.angular_velocity, dtype=np.float64)
+    if spin.shape != (n,):
+        raise ConfigError(f"InitialState.angular_velocity has shape {spin.shape}, but it must be"
+                          f" (n_particles,) = ({n},) [rad/s].")
+    if not np.all(np.isfinite(spin)):
+        bad = int(np.argwhere(~np.isfinite(spin))[0, 0])
+        raise ConfigError(f"InitialState.angular_velocity[{bad}] = {spin[bad]} is not finite"
+                          " [rad/s]: every value must be a finite number.")
+    if not config.rough and np.any(spin != 0):
+        raise ConfigError("InitialState.angular_velocity is non-zero, but smooth spheres"
+                          " (SimulationConfig.friction = None and wall_friction = None) never"
+                          " spin. Set friction=tg.CoulombFriction(...), or drop the spins.")
+    return spin
 
 
 def validate_initial_state(config: SimulationConfig, given: InitialState):

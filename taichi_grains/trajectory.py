@@ -73,6 +73,11 @@ class Trajectory:
         Resolved run values (time step, rest velocity, backend, counters, ...).
     final_position, final_velocity : (N, 2) float64 or None
         The engine state after the last step, at engine precision (frames may be stored as f32).
+    angular_velocity : (F, N) float
+        Spin about +y after the step that ends at the frame [rad/s] (right-handed x, y, z with
+        z up). Zeros (a read-only broadcast view, no memory) for smooth spheres.
+    final_angular_velocity : (N,) float64 or None
+        The engine's spins after the last step (rough spheres only).
     """
 
     time: np.ndarray
@@ -83,6 +88,22 @@ class Trajectory:
     metadata: dict = field(default_factory=dict)
     final_position: np.ndarray | None = None
     final_velocity: np.ndarray | None = None
+    angular_velocity: np.ndarray | None = None
+    final_angular_velocity: np.ndarray | None = None
+
+    def __post_init__(self):
+        shape = self.position.shape[:2]
+        if self.angular_velocity is None:
+            self.angular_velocity = np.broadcast_to(np.zeros((), self.velocity.dtype), shape)
+        elif self.angular_velocity.shape != shape:
+            raise ValueError(f"Trajectory.angular_velocity has shape"
+                             f" {self.angular_velocity.shape}, but it must be (frames,"
+                             f" particles) = {shape} [rad/s].")
+
+    @property
+    def spins(self) -> bool:
+        """True if the run had rough (spinning) spheres."""
+        return self.config.rough
 
     @property
     def n_frames(self) -> int:
@@ -108,6 +129,11 @@ class Trajectory:
         v = self.velocity.astype(np.float64)
         return 0.5 * self.config.mass * np.sum(v * v, axis=(1, 2))
 
+    def rotational_energy(self) -> np.ndarray:
+        """Total rotational energy per frame, (I/2) sum omega^2 with I = q m (d/2)^2 [J]."""
+        w = np.asarray(self.angular_velocity, dtype=np.float64)
+        return 0.5 * self.config.moment_of_inertia * np.sum(w * w, axis=1)
+
     def save(self, path: str | os.PathLike) -> None:
         """Write an ``.npz`` (config and metadata embedded as JSON), atomically."""
         arrays = {
@@ -122,6 +148,10 @@ class Trajectory:
         if self.final_position is not None:
             arrays["final_position"] = self.final_position
             arrays["final_velocity"] = self.final_velocity
+        if self.config.rough:
+            arrays["angular_velocity"] = np.ascontiguousarray(self.angular_velocity)
+            if self.final_angular_velocity is not None:
+                arrays["final_angular_velocity"] = self.final_angular_velocity
         atomic_write(path, lambda handle: np.savez(handle, **arrays))
 
     @classmethod
@@ -134,6 +164,9 @@ class Trajectory:
                                  f" (this library reads version {FORMAT_VERSION}).")
             final_p = data["final_position"] if "final_position" in data else None
             final_v = data["final_velocity"] if "final_velocity" in data else None
+            spin = data["angular_velocity"] if "angular_velocity" in data else None
+            final_w = (data["final_angular_velocity"] if "final_angular_velocity" in data
+                       else None)
             return cls(
                 time=data["time"],
                 position=data["position"],
@@ -143,6 +176,8 @@ class Trajectory:
                 metadata=json.loads(str(data["metadata_json"])),
                 final_position=final_p,
                 final_velocity=final_v,
+                angular_velocity=spin,
+                final_angular_velocity=final_w,
             )
 
     def slice_frames(self, start: int = 0, stop: int | None = None) -> Trajectory:
@@ -150,4 +185,5 @@ class Trajectory:
         s = slice(start, stop)
         return Trajectory(self.time[s], self.position[s], self.velocity[s], self.container_z[s],
                           self.config, dict(self.metadata), self.final_position,
-                          self.final_velocity)
+                          self.final_velocity, self.angular_velocity[s],
+                          self.final_angular_velocity)

@@ -150,7 +150,7 @@ def test_neighbour_list_matches_brute_force():
                       periodic_z=False, precision="f64", chunk_frames=8)
     eng.load([driver._system_parameters(c, pos, vel)])
     eng.advance(8)
-    state, _ = eng.state()
+    state, _, _ = eng.state()
     pairs = eng.neighbour_pairs(0)
     eng.free()
     dist = periodic_distances(state[0], c.width)
@@ -181,7 +181,7 @@ def test_verlet_list_between_builds_misses_no_contact(law):
     eng.load([driver._system_parameters(c, pos, vel)])
     for _ in range(c.n_frames):
         eng.advance(1)
-        state, _ = eng.state()
+        state, _, _ = eng.state()
         listed = {tuple(sorted(p)) for p in eng.current_pairs(0).tolist()}
         dist = periodic_distances(state[0], c.width)
         i, j = np.nonzero(np.triu(dist < (1 - 1e-9) * c.diameter, k=1))

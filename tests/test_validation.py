@@ -69,3 +69,37 @@ def test_haff_cooling_law(e, tolerance):
         temperature = np.mean(v**2, axis=(1, 2))
         ratios.append(temperature / haff_temperature(traj.time, t0, tau0))
     np.testing.assert_allclose(np.mean(ratios, axis=0), 1.0, atol=tolerance)
+
+
+@pytest.mark.parametrize("beta0", [0.0, 0.35])
+def test_cooling_rough_gas_spin_ratio_matches_binary_collision_sampling(beta0):
+    """A normally elastic rough gas with constant beta (mu = 1e6: no contact slides) cools by
+    its tangential losses alone; R = I<w^2>/(m<v_x^2>) relaxes to a constant set by beta and q
+    (docs/model.md#rough-spheres), computed independently by sampling binary collisions of
+    Maxwellian pairs (``reference.cooling_spin_ratio``: 0.291 at beta = 0, 0.479 at 0.35).
+
+    Measured here (4 initial states of 1000 spheres at eta = 0.1, t > 0.25 s, ~15-35
+    collisions per sphere): 0.279 and 0.472, i.e. -4 % and -1.4 %; at eta = 0.2 the deficit
+    grows to -7 %, the velocity correlations of a denser gas that molecular chaos ignores. So
+    6 % at eta = 0.1."""
+    from taichi_grains.reference import cooling_spin_ratio
+
+    n, eta, duration = 1000, 0.1, 0.6
+    side = square_box_side(n, D, eta)
+    ratios = []
+    for seed in (1, 2, 3, 4):
+        c = tg.SimulationConfig(
+            n_particles=n, width=side, height=side, gamma=0.0, gravity=0.0, periodic_z=True,
+            restitution=tg.ConstantRestitution(1.0), rest_velocity=0.0,
+            friction=tg.CoulombFriction(1e6, beta0), frequency=1.0 / duration,
+            frames_per_cycle=60, duration=duration, dt=5e-6, seed=seed)
+        pos, _ = tg.placement.initial_state(c)
+        vel = np.random.default_rng(seed).normal(0.0, np.sqrt(T_PER_MASS), (n, 2))
+        vel -= vel.mean(axis=0)
+        traj = tg.simulate(c, initial_state=tg.InitialState(pos, vel), record_dtype=np.float64)
+        late = traj.time > 0.25
+        v = traj.velocity[late] - traj.velocity[late].mean(axis=1, keepdims=True)
+        ratios.append(c.moment_of_inertia * np.mean(traj.angular_velocity[late] ** 2)
+                      / (c.mass * np.mean(v**2)))
+    expected = cooling_spin_ratio(beta0, q=0.4)
+    assert np.mean(ratios) == pytest.approx(expected, rel=0.06)

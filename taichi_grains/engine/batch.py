@@ -29,6 +29,20 @@ pair overlaps below 64 eps d^2 in r^2 (f64 round-off, e.g. right after a back-of
 
 Rest rule: impacts slower than ``v_rest`` get e = 0 (PHYSICS.md finding 2).
 
+Rough spheres (``rough=True``, compiled in only then, so the smooth kernel is unchanged): each
+sphere also spins about +y with omega, and impacts follow the three-parameter rule of
+docs/model.md#rough-spheres. For a pair, t = (n_z, -n_x), the slip of the contact points is
+s = (v_i - v_j) . t - a (omega_i + omega_j), and
+
+    beta = min(beta0, -1 + mu (1 + e_n) (1 + 1/q) |u_n| / |s|),
+    v_i -= (1/2) [(1 + e_n) u_n n + (q/(1+q)) (1 + beta) s t],   v_j += (same),
+    omega_i += (1 + beta) s / (2 a (1 + q)),  omega_j += (same),
+
+so s' = -beta s. At a wall (t_x = +1 bottom, -1 lid; s = t_x v_x - a omega) the same rule with
+the wall's infinite mass, Delta v_t = -(q/(1+q)) (1 + beta) s, Delta omega = (1 + beta) s /
+(a (1 + q)), where the Coulomb bound uses the normal velocity change the impact actually
+applied (so a grain resting on the bottom feels mu g per unit time, as in the continuum).
+
 The systems loop is the only parallel loop; everything inside a system is serial (the sequential
 resolution needs it, and 35 KB of state is L1/L2-resident), so the result is bitwise
 reproducible for a given backend whatever the thread count. Many steps and frames run per launch
@@ -85,7 +99,8 @@ _C = {name: k for k, name in enumerate(COUNTER_NAMES)}
 
 # Per-system parameters (index into the ``params`` field, f64).
 PARAM_NAMES = ("dt", "gravity", "omega", "amplitude", "e_t", "v_rest",
-               "pair_p0", "pair_p1", "pair_p2", "wall_p0", "wall_p1", "wall_p2")
+               "pair_p0", "pair_p1", "pair_p2", "wall_p0", "wall_p1", "wall_p2",
+               "mu", "beta0", "wall_mu", "wall_beta0", "inertia_q")
 _P = {name: k for k, name in enumerate(PARAM_NAMES)}
 # Per-system integer parameters.
 IPARAM_NAMES = ("n", "steps_per_frame", "pair_kind", "wall_kind", "n_sweeps", "backoff")
@@ -95,14 +110,15 @@ _I = {name: k for k, name in enumerate(IPARAM_NAMES)}
 class BatchEngine:
     """Fields and the fused kernel for ``n_systems`` systems sharing one geometry.
 
-    Geometry (diameter [m], width [m], height [m], periodic_z) and the precision are
-    compile-time constants; everything else (N <= ``max_particles``, dt, driving, laws, e_t,
-    sweeps, correction mode) is per system, so one compiled kernel serves a whole sweep.
+    Geometry (diameter [m], width [m], height [m], periodic_z), the precision and ``rough``
+    (spin and friction compiled in) are compile-time constants; everything else
+    (N <= ``max_particles``, dt, driving, laws, e_t, friction, sweeps, correction mode) is per
+    system, so one compiled kernel serves a whole sweep.
     """
 
     def __init__(self, n_systems: int, max_particles: int, *, diameter: float, width: float,
                  height: float, periodic_z: bool, precision: str, chunk_frames: int = 64,
-                 record_dtype=np.float32):
+                 record_dtype=np.float32, rough: bool = False):
         self.B = int(n_systems)
         self.NM = int(max_particles)
         self.K = int(chunk_frames)
@@ -110,6 +126,7 @@ class BatchEngine:
         self.width = float(width)
         self.height = float(height)
         self.periodic_z = bool(periodic_z)
+        self.rough = bool(rough)
         reach = diameter * (1.0 + SKIN)
         if width < 2 * reach or (periodic_z and height < 2 * reach):
             raise ValueError("each periodic direction must be at least 2 (1 + SKIN) d long")
@@ -131,6 +148,9 @@ class BatchEngine:
         # writes into (no copy on the CPU backend, and its length is not compiled into the
         # kernel); a frame's positions are contiguous, so copying them out is a block copy.
         self._frames = np.zeros((B, K, 2, NM, 2), dtype=self.record_dtype)
+        # Spin frames (B, K, NM); a 1-element stand-in for smooth engines, which never write it.
+        self._spin_frames = np.zeros((B, K, NM) if self.rough else (1, 1, 1),
+                                     dtype=self.record_dtype)
         fb = self._fb
 
         def field(dtype, shape):
@@ -147,6 +167,8 @@ class BatchEngine:
         self.z = field(self.real, (B, NM))
         self.vx = field(self.real, (B, NM))
         self.vz = field(self.real, (B, NM))
+        # Angular velocity about +y [rad/s]; only rough engines allocate and use it.
+        self.w = field(self.real, (B, NM)) if self.rough else None
         self.x0 = field(self.real, (B, NM))
         self.z0 = field(self.real, (B, NM))
         self.pair_p = field(ti.i32, (B, self.PM))
@@ -183,7 +205,8 @@ class BatchEngine:
     # ------------------------------------------------------------------ kernels
     def _build_kernels(self):
         real, rec = self.real, self.rec
-        x, z, vx, vz = self.x, self.z, self.vx, self.vz
+        x, z, vx, vz, w = self.x, self.z, self.vx, self.vz, self.w
+        ROUGH = self.rough
         x_order, xs, zs = self.x_order, self.xs, self.zs
         row_cursor1, row_cursor2 = self.row_cursor1, self.row_cursor2
         row_of = self.row_of
@@ -386,7 +409,8 @@ class BatchEngine:
             bump(b, C["list_rebuilds"], 1.0)
 
         @ti.func
-        def sweep_pairs(b, dt, e_t, v_rest, kind, a0, a1, a2, backoff):
+        def sweep_pairs(b, dt, e_t, v_rest, kind, a0, a1, a2, backoff, mu, beta0, q_ratio,
+                        q_mass, spin_pair):
             # The sweep's counters stay in registers and go to the counter field once at the
             # end: read-modify-writes of the field per pair cost ~6% of a wet step (measured).
             max_ov = 0.0
@@ -425,19 +449,42 @@ class BatchEngine:
                         e = restitution(kind, a0, a1, a2, vn)
                         if vn < v_rest:
                             e = 0.0
-                        gtx = gx - un * nx_
-                        gtz = gz - un * nz_
-                        # Equal masses: mu/m = 1/2 (PHYSICS.md §2.1).
-                        jx = 0.5 * ((1.0 + e) * un * nx_ + (1.0 - e_t) * gtx)
-                        jz = 0.5 * ((1.0 + e) * un * nz_ + (1.0 - e_t) * gtz)
+                        jx = 0.0
+                        jz = 0.0
+                        if ti.static(ROUGH):
+                            # Contact-point slip along t = (n_z, -n_x), spin included; the
+                            # tangential part of the impulse is (1 + beta) s (docstring).
+                            tx_ = nz_
+                            tz_ = -nx_
+                            slip = gx * tx_ + gz * tz_ - r * (w[b, p] + w[b, q])
+                            beta = beta0
+                            bound = mu * (1.0 + e) * q_ratio * vn
+                            if bound < (1.0 + beta0) * ti.abs(slip):  # slides: Coulomb
+                                beta = -1.0 + bound / ti.abs(slip)
+                            bs = (1.0 + beta) * slip
+                            # Written so that mu = 0 (bs = 0) gives the smooth kernel's
+                            # numbers bit for bit.
+                            jx = 0.5 * ((1.0 + e) * un * nx_ + q_mass * bs * tx_)
+                            jz = 0.5 * ((1.0 + e) * un * nz_ + q_mass * bs * tz_)
+                            dw = bs * spin_pair
+                            w[b, p] = ti.cast(w[b, p] + dw, real)
+                            w[b, q] = ti.cast(w[b, q] + dw, real)
+                            energy -= 0.25 * ((1.0 - e * e) * un * un
+                                              + q_mass * (1.0 - beta * beta) * slip * slip)
+                        else:
+                            gtx = gx - un * nx_
+                            gtz = gz - un * nz_
+                            # Equal masses: mu/m = 1/2 (PHYSICS.md §2.1).
+                            jx = 0.5 * ((1.0 + e) * un * nx_ + (1.0 - e_t) * gtx)
+                            jz = 0.5 * ((1.0 + e) * un * nz_ + (1.0 - e_t) * gtz)
+                            energy -= 0.25 * ((1.0 - e * e) * un * un
+                                              + (1.0 - e_t * e_t) * (gtx * gtx + gtz * gtz))
                         vx[b, p] = ti.cast(vx[b, p] - jx, real)
                         vz[b, p] = ti.cast(vz[b, p] - jz, real)
                         vx[b, q] = ti.cast(vx[b, q] + jx, real)
                         vz[b, q] = ti.cast(vz[b, q] + jz, real)
                         n_coll += 1.0
                         virial += d * 0.5 * (1.0 + e) * vn
-                        energy -= 0.25 * ((1.0 - e * e) * un * un
-                                          + (1.0 - e_t * e_t) * (gtx * gtx + gtz * gtz))
                         if backoff != 0:
                             # Time since contact along the pre-impact relative path:
                             # |dr - g tau| = d, with c = |dr|^2 - d^2 < 0 (PHYSICS.md §6.2).
@@ -482,7 +529,8 @@ class BatchEngine:
             bump(b, C["pair_energy"], energy)
 
         @ti.func
-        def wall_impact(b, i, zw, vw, omega, dt, e_t, v_rest, g, kind, a0, a1, a2, backoff):
+        def wall_impact(b, i, zw, vw, omega, dt, e_t, v_rest, g, kind, a0, a1, a2, backoff,
+                        mu, beta0, q_ratio, q_mass, spin_wall):
             # Bottom or lid impact of particle i, relative to the moving wall (PHYSICS.md §2.2).
             z_bottom = zw + r
             z_lid = zw + Lz - r
@@ -520,7 +568,9 @@ class BatchEngine:
                     e = restitution(kind, a0, a1, a2, vn)
                     if vn < v_rest:
                         e = 0.0
-                    vx_new = e_t * vxi
+                    vx_new = vxi
+                    if ti.static(not ROUGH):
+                        vx_new = e_t * vxi
                     vz_new = vzi - (1.0 + e) * un * sign
                     if backoff != 0:
                         # Replay the last tau with the rebound velocity: exact for a
@@ -532,10 +582,28 @@ class BatchEngine:
                             u_end = ti.max(u_end, 0.0)
                         vz_new = vw + sign * u_end
                         zi = z_wall + sign * gap
+                    spin_energy = 0.0
+                    if ti.static(ROUGH):
+                        # t_x = sign (t = (1, 0) at the bottom, (-1, 0) at the lid); the
+                        # Coulomb bound on the normal velocity change actually applied.
+                        wi = ti.cast(w[b, i], ti.f64)
+                        slip = sign * vxi - r * wi
+                        beta = beta0
+                        bound = mu * q_ratio * sign * (vz_new - vzi)
+                        if bound < (1.0 + beta0) * ti.abs(slip):
+                            beta = -1.0 + bound / ti.abs(slip)
+                        bs = (1.0 + beta) * slip
+                        vx_new = vxi - q_mass * bs * sign
+                        w_new = wi + bs * spin_wall
+                        w[b, i] = ti.cast(w_new, real)
+                        spin_energy = 0.5 * params[b, P["inertia_q"]] * r * r * (
+                            w_new * w_new - wi * wi)
+                    if backoff != 0:
                         x[b, i] = ti.cast(wrap_x(x[b, i] + (vx_new - vxi) * tau), real)
                     bump(b, C["wall_collisions"], 1.0)
                     bump(b, C["wall_energy"], 0.5 * (
-                        vx_new * vx_new + vz_new * vz_new - vxi * vxi - vzi * vzi))
+                        vx_new * vx_new + vz_new * vz_new - vxi * vxi - vzi * vzi)
+                        + spin_energy)
                     vz[b, i] = ti.cast(vz_new, real)
                     vx[b, i] = ti.cast(vx_new, real)
                 if sign * (zi - z_wall) < 0.0:
@@ -557,6 +625,8 @@ class BatchEngine:
             # A NaN fails every comparison. (Not "v == v": Taichi folds that to true.)
             finite = (ti.abs(xi) < BIG) & (ti.abs(zi) < BIG) & (ti.abs(vxi) < BIG) & (
                 ti.abs(vzi) < BIG)
+            if ti.static(ROUGH):
+                finite = finite & (ti.abs(ti.cast(w[b, i], ti.f64)) < BIG)
             if not finite:
                 code = STATUS_NAN
             elif outside:
@@ -605,6 +675,12 @@ class BatchEngine:
             v_rest = params[b, P["v_rest"]]
             backoff = iparams[b, IP["backoff"]]
             drop = 0.5 * g * dt * dt
+            # Rough spheres (docstring): (1 + 1/q) for the Coulomb bound of a pair and a wall,
+            # q/(1+q) for the tangential impulse, and the spin change per unit (1 + beta) s.
+            q = params[b, P["inertia_q"]]
+            q_ratio = 1.0 + 1.0 / q
+            q_mass = q / (1.0 + q)
+            spin_pair = 1.0 / (2.0 * r * (1.0 + q))
             # A common shift s of all particles changes no pair distance, so the distance of a
             # pair can have shrunk by at most |dr_i - s| + |dr_j - s| since the last build, for
             # any s: rebuild once the two largest such deviations add up to the skin. s is the
@@ -653,26 +729,32 @@ class BatchEngine:
             for _ in range(n_sweeps):
                 sweep_pairs(b, dt, e_t, v_rest, iparams[b, IP["pair_kind"]],
                             params[b, P["pair_p0"]], params[b, P["pair_p1"]],
-                            params[b, P["pair_p2"]], backoff)
+                            params[b, P["pair_p2"]], backoff, params[b, P["mu"]],
+                            params[b, P["beta0"]], q_ratio, q_mass, spin_pair)
                 if ti.static(not PZ):
                     for i in range(n):
                         wall_impact(b, i, zw, vw, params[b, P["omega"]], dt, e_t, v_rest, g,
                                     iparams[b, IP["wall_kind"]], params[b, P["wall_p0"]],
-                                    params[b, P["wall_p1"]], params[b, P["wall_p2"]], backoff)
+                                    params[b, P["wall_p1"]], params[b, P["wall_p2"]], backoff,
+                                    params[b, P["wall_mu"]], params[b, P["wall_beta0"]],
+                                    q_ratio, q_mass, 2.0 * spin_pair)
             mean_velocity(b, n)
             if step_count[b] % CHECK_EVERY == 0:
                 check_all(b)
 
         @ti.func
-        def record(b, k, out: ti.template()):
+        def record(b, k, out: ti.template(), spin_out: ti.template()):
             for i in range(iparams[b, IP["n"]]):
                 out[b, k, 0, i, 0] = ti.cast(x[b, i], rec)
                 out[b, k, 0, i, 1] = ti.cast(z[b, i], rec)
                 out[b, k, 1, i, 0] = ti.cast(vx[b, i], rec)
                 out[b, k, 1, i, 1] = ti.cast(vz[b, i], rec)
+                if ti.static(ROUGH):
+                    spin_out[b, k, i] = ti.cast(w[b, i], rec)
 
         @ti.kernel
-        def advance(n_frames: ti.i32, out: ti.types.ndarray(dtype=rec, ndim=5)):
+        def advance(n_frames: ti.i32, out: ti.types.ndarray(dtype=rec, ndim=5),
+                    spin_out: ti.types.ndarray(dtype=rec, ndim=3)):
             # One thread per system, dynamically scheduled (block_dim=1): systems differ in cost.
             ti.loop_config(block_dim=1)
             for b in range(B):
@@ -686,7 +768,7 @@ class BatchEngine:
                         if status[b] == STATUS_OK:
                             check_all(b)
                         if status[b] == STATUS_OK:
-                            record(b, k, out)
+                            record(b, k, out, spin_out)
                             done += 1
                 frames_done[b] = done
                 frames_left[b] = frames_left[b] - done
@@ -705,6 +787,7 @@ class BatchEngine:
         B, NM = self.B, self.NM
         pos = np.zeros((B, NM, 2))
         vel = np.zeros((B, NM, 2))
+        spin = np.zeros((B, NM))
         # Slots beyond a system's n stay zero; no loop visits them.
         params = np.zeros((B, len(PARAM_NAMES)))
         iparams = np.zeros((B, len(IPARAM_NAMES)), dtype=np.int32)
@@ -713,6 +796,10 @@ class BatchEngine:
             n = s["n"]
             pos[b, :n] = s["position"]
             vel[b, :n] = s["velocity"]
+            if s.get("angular_velocity") is not None:
+                if not self.rough:
+                    raise ValueError("a smooth engine (rough=False) cannot take spins")
+                spin[b, :n] = s["angular_velocity"]
             for name in PARAM_NAMES:
                 params[b, _P[name]] = s[name]
             for name in IPARAM_NAMES:
@@ -723,6 +810,8 @@ class BatchEngine:
         self.z.from_numpy(pos[:, :, 1].astype(np_real))
         self.vx.from_numpy(vel[:, :, 0].astype(np_real))
         self.vz.from_numpy(vel[:, :, 1].astype(np_real))
+        if self.rough:
+            self.w.from_numpy(spin.astype(np_real))
         self.params.from_numpy(params)
         self.iparams.from_numpy(iparams)
         self.counters.fill(0.0)
@@ -747,30 +836,40 @@ class BatchEngine:
         if n_frames > self.K:
             self.K = n_frames
             self._frames = np.zeros((self.B, self.K, 2, self.NM, 2), dtype=self.record_dtype)
-        self._advance(n_frames, self._frames)
+            if self.rough:
+                self._spin_frames = np.zeros((self.B, self.K, self.NM), dtype=self.record_dtype)
+        self._advance(n_frames, self._frames, self._spin_frames)
         return self.frames_done.to_numpy()
 
     def release_frames(self):
         """Drop the frame buffer (a kept engine then holds no frame memory until it runs)."""
         self.K = 0
         self._frames = np.zeros((self.B, 0, 2, self.NM, 2), dtype=self.record_dtype)
+        if self.rough:
+            self._spin_frames = np.zeros((self.B, 0, self.NM), dtype=self.record_dtype)
 
     def frames(self):
-        """Frames of the last ``advance``: position and velocity, (B, K, NM, 2) each.
+        """Frames of the last ``advance``: position and velocity, (B, K, NM, 2) each, and the
+        angular velocity (B, K, NM) [rad/s] (None for a smooth engine).
 
         Read-only views of the engine's buffer, valid until the next ``advance``: copy what
         you keep.
         """
         pos, vel = self._frames[:, :, 0], self._frames[:, :, 1]
-        pos.flags.writeable = False
-        vel.flags.writeable = False
-        return pos, vel
+        spin = self._spin_frames[:, :self.K] if self.rough else None
+        for view in (pos, vel, spin):
+            if view is not None:
+                view.flags.writeable = False
+        return pos, vel, spin
 
     def state(self):
-        """Engine state: position (B, NM, 2), velocity (B, NM, 2), float64."""
+        """Engine state, float64: position (B, NM, 2) [m], velocity (B, NM, 2) [m/s] and
+        angular velocity (B, NM) [rad/s] (zeros for a smooth engine)."""
         pos = np.stack([self.x.to_numpy(), self.z.to_numpy()], axis=-1).astype(np.float64)
         vel = np.stack([self.vx.to_numpy(), self.vz.to_numpy()], axis=-1).astype(np.float64)
-        return pos, vel
+        spin = (self.w.to_numpy().astype(np.float64) if self.rough
+                else np.zeros(pos.shape[:2]))
+        return pos, vel, spin
 
     def neighbour_pairs(self, b: int) -> np.ndarray:
         """Rebuild the lists now and return system ``b``'s listed pairs, (P, 2) int."""

@@ -7,6 +7,8 @@ Nothing here imports Taichi. Modules:
   thresholds of the completely inelastic ball.
 * :mod:`.binary`: exact pair and wall collision operators and the in-step contact time
   (PHYSICS.md §2.1, §2.2, §6.2).
+* :mod:`.rough`: the rough-sphere impact rule (Coulomb friction with rotation) and the cooling
+  spin ratio of a rough gas from sampled binary collisions (docs/model.md#rough-spheres).
 * :mod:`.kinetic`: 2D hard-disk kinetic theory, Henderson EOS, Enskog frequency, Haff's law
   (PHYSICS.md §5).
 """
@@ -35,6 +37,13 @@ from .kinetic import (
     square_box_side,
     virial_compressibility,
 )
+from .rough import (
+    cooling_spin_ratio,
+    rough_beta,
+    rough_energy_change,
+    rough_pair_collision,
+    rough_wall_energy_change,
+)
 from .single_particle import (
     BallResult,
     OrbitResult,
@@ -59,6 +68,7 @@ __all__ = [
     "contact_frame",
     "contact_time",
     "contact_value",
+    "cooling_spin_ratio",
     "container_motion",
     "enskog_frequency",
     "haff_inverse_time",
@@ -76,6 +86,10 @@ __all__ = [
     "pair_collision_rate",
     "per_component_temperature",
     "period_doubling_threshold",
+    "rough_beta",
+    "rough_energy_change",
+    "rough_pair_collision",
+    "rough_wall_energy_change",
     "simulate_ball",
     "sonine_a2",
     "square_box_side",
