@@ -17,11 +17,23 @@ Output, for ``out = "renders/fig3"`` (a suffix such as ``.npz`` or ``.csv`` is d
 * ``renders/fig3.npz``: the results table (one row per finished point), the base config, the
   grid and the analysis options as JSON (``meta_json``), and their hash;
 * ``renders/fig3.csv``: the same table, with the base config, grid and hash in ``#`` header lines;
-* ``renders/fig3.points/<index>.npz``: the per-point series (written once, before the row).
+* ``renders/fig3.points/<index>.npz``: the per-point series (written once, before the row), with
+  the point's config as JSON (``SweepResult.series`` checks it against the table);
+* ``renders/fig3.lock``: the inter-process lock (``filelock``) held while a sweep runs. A second
+  sweep into the same ``out`` fails at once with ``ConfigError`` instead of overwriting rows. The
+  empty file stays after the sweep; its presence alone does not mean a sweep is running.
+
+The ``.npz`` table carries ``kind = "taichi_grains.sweep"``; ``SweepResult.load`` of any other
+file (a trajectory, a text file, a truncated table) raises ``ConfigError`` naming the path and
+what was expected. All JSON (``rows_json``, ``meta_json``, the CSV header) is strict: non-finite
+floats are stored as ``null`` and read back as NaN in the rows.
 
 Both tables are rewritten atomically after every finished batch. Restarting with the same ``out``
 skips finished points and never recomputes or drops them; restarting with a different base
-config, grid or analysis option raises ``ConfigError`` naming what changed.
+config, grid or analysis option raises ``ConfigError`` naming what changed. On start the sweep
+removes temporary files (``.tmp-*``) left by a killed write: all of them in its ``.points``
+folder (it holds the lock), and ``.tmp-*.npz`` / ``.tmp-*.csv`` next to the stem only when
+untouched for ``STALE_TMP_SECONDS`` (the folder may be shared with other writers).
 
 Points run in this process by default; any ``concurrent.futures``-style executor (``submit``
 returning futures with ``done()`` and ``result()``, e.g. ``ProcessPoolExecutor`` or a
@@ -34,25 +46,42 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import glob
 import hashlib
 import io
 import json
 import math
 import os
-import sys
 import time as _time
+import zipfile
+import zlib
 from collections.abc import Callable, Mapping, Sequence
 
+import filelock
 import numpy as np
 
 from .config import ENGINE_REVISION, SimulationConfig
 from .errors import ConfigError
 from .laws import LAW_CLASSES, law_from_dict, law_to_dict
+from .progress import progress_bar
 from .trajectory import atomic_write
 
-__all__ = ["TIMING_COLUMNS", "SweepResult", "period_bands", "run_batch", "sweep"]
+__all__ = ["SWEEP_KIND", "TIMING_COLUMNS", "SweepResult", "period_bands", "run_batch", "sweep"]
 
-FORMAT_VERSION = 1
+# Version 2: the ``kind`` tag and strict JSON (null for non-finite floats). Version 1 tables
+# (no tag, bare NaN in rows_json) are still read.
+FORMAT_VERSION = 2
+READABLE_VERSIONS = (1, 2)
+
+SWEEP_KIND = "taichi_grains.sweep"
+"""The ``kind`` tag of a sweep table (``<out>.npz``)."""
+
+TRAJECTORY_KIND = "taichi_grains.trajectory"
+"""The ``kind`` of a ``Trajectory.save`` file, recognised to give a helpful error."""
+
+STALE_TMP_SECONDS = 600.0
+"""Age [s] after which a ``.tmp-*.npz``/``.csv`` next to the stem counts as left by a killed
+write and is removed when a sweep starts."""
 
 # Columns that depend on the machine and the batching, not on the physics: excluded when two
 # sweeps are compared for equality.
@@ -62,16 +91,51 @@ _FIELDS = tuple(f.name for f in dataclasses.fields(SimulationConfig))
 
 
 # ----------------------------------------------------------------------------- grid encoding
+def _strict(value):
+    """``value`` with non-finite floats as None and NumPy scalars/arrays as Python objects, so
+    ``json.dumps(..., allow_nan=False)`` accepts it (strict JSON, no bare NaN/Infinity)."""
+    if isinstance(value, Mapping):
+        return {k: _strict(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_strict(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return _strict(value.tolist())
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def _dumps(value, **kwargs) -> str:
+    """Strict JSON text of ``value`` (see ``_strict``)."""
+    return json.dumps(_strict(value), allow_nan=False, **kwargs)
+
+
+def _row_from_json(row: Mapping) -> dict:
+    """A table row as stored (null for a non-finite float) -> with NaN. No row column holds a
+    legitimate None (a None grid value is shown as "")."""
+    return {k: (math.nan if v is None else v) for k, v in row.items()}
+
+
+def _python_scalar(value):
+    """NumPy scalars (np.int64, np.float32, np.bool_, np.str_) as the Python type."""
+    if isinstance(value, np.generic):
+        return value.item()
+    return value
+
+
 def _encode_value(value):
-    """JSON form of a grid value (numbers, strings, None, bools, restitution laws)."""
+    """JSON form of a grid value (numbers, strings, None, bools, law objects)."""
     if type(value).__name__ in LAW_CLASSES:
         return {"law": law_to_dict(value)}
-    if isinstance(value, (np.integer, np.floating)):
-        return value.item()
+    if isinstance(value, np.generic):
+        value = value.item()
     if value is None or isinstance(value, (bool, int, float, str)):
         return value
     raise ConfigError(f"grid value {value!r} ({type(value).__name__}) cannot be swept: use"
-                      " numbers, strings, None or restitution law objects.")
+                      " numbers, strings, None or law objects (restitution laws,"
+                      " CoulombFriction).")
 
 
 def _decode_value(value):
@@ -87,6 +151,26 @@ def _column_value(value):
     return "" if value is None else value
 
 
+def _grid_values(key: str, values) -> list:
+    """A 1-D array-like (list, tuple, range, NumPy array, ...) as a list of Python values."""
+    shape = None
+    # Strings are not lists of letters; sets and mappings have no order to index points by.
+    if not isinstance(values, (str, bytes, Mapping, set, frozenset)):
+        try:
+            if not isinstance(values, np.ndarray):
+                values = list(values)
+            shape = np.shape(np.array(values, dtype=object))
+        except (TypeError, ValueError):  # not iterable
+            shape = None
+    if shape is None or len(shape) == 0:
+        raise ConfigError(f"sweep grid {key}={values!r} is invalid: give a list of values"
+                          f" (a 1-D list, tuple, range or NumPy array), e.g. {key}=[...].")
+    if len(shape) != 1:
+        raise ConfigError(f"sweep grid {key} has shape {tuple(shape)}: give a 1-D list of values"
+                          " (flatten it, or sweep each axis as its own grid key).")
+    return [_python_scalar(v) for v in values]
+
+
 def _check_grid(base: SimulationConfig, grid: Mapping) -> dict:
     if not isinstance(base, SimulationConfig):
         raise ConfigError(f"base_config = {base!r} is invalid: it must be a SimulationConfig.")
@@ -98,10 +182,7 @@ def _check_grid(base: SimulationConfig, grid: Mapping) -> dict:
         if key not in _FIELDS:
             raise ConfigError(f"sweep grid key {key!r} is not a SimulationConfig field: use one"
                               f" of {list(_FIELDS)}.")
-        if isinstance(values, (str, bytes)) or not isinstance(values, Sequence):
-            raise ConfigError(f"sweep grid {key}={values!r} is invalid: give a list of values,"
-                              f" e.g. {key}=[...].")
-        values = list(values)
+        values = _grid_values(key, values)
         if not values:
             raise ConfigError(f"sweep grid {key}=[] is empty: give at least one value.")
         encoded = [json.dumps(_encode_value(v), sort_keys=True) for v in values]
@@ -251,7 +332,8 @@ class SweepResult:
         return list(self.rows[0]) if self.rows else []
 
     def column(self, name: str) -> np.ndarray:
-        """One column over the finished points, as an array."""
+        """One column over the finished points, as an array (NaN where a float was not finite:
+        the table stores those as JSON null)."""
         return np.array([row[name] for row in self.rows])
 
     def point_values(self, index: int) -> dict:
@@ -263,24 +345,119 @@ class SweepResult:
         return self.base_config.replace(**self.point_values(index))
 
     def series(self, index: int) -> dict:
-        """The per-point arrays of finished point ``index`` (z_cm, T~, optional heights)."""
-        with np.load(_series_path(self.path, index), allow_pickle=False) as data:
-            return {k: data[k] for k in data.files if k != "config_json"}
+        """The per-point arrays of finished point ``index`` (z_cm, T~, optional heights).
+
+        The config stored in the point file must equal ``config(index)``; otherwise the file
+        belongs to another sweep (e.g. two grids written into one ``out``) and ``ConfigError``
+        says so instead of returning the wrong series.
+        """
+        if not isinstance(index, (int, np.integer)) or not 0 <= int(index) < self.n_points:
+            raise ConfigError(f"{self.path}: point index {index!r} is invalid: this sweep has"
+                              f" points 0..{self.n_points - 1}.")
+        index = int(index)
+        path = _series_path(self.path, index)
+        if not os.path.exists(path):
+            raise ConfigError(f"{path}: no series for point {index} of the sweep {self.path}"
+                              " (not finished yet, or the .points folder was moved): rerun the"
+                              " sweep with the same arguments to compute it.")
+        try:
+            with np.load(path, allow_pickle=False) as data:
+                arrays = {k: data[k] for k in data.files}
+        except (OSError, ValueError, EOFError, zipfile.BadZipFile, zlib.error) as err:
+            raise ConfigError(f"{path}: cannot read the series of point {index} ({err}): the"
+                              " file is truncated or not a sweep point file. Delete it and rerun"
+                              " the sweep to recompute the point.") from None
+        if "config_json" not in arrays:
+            raise ConfigError(f"{path}: not a sweep point file (no config_json): delete it and"
+                              " rerun the sweep to recompute the point.")
+        expected = self.config(index)
+        try:
+            stored = SimulationConfig.from_json(str(arrays.pop("config_json")))
+        except (ConfigError, TypeError, KeyError, ValueError) as err:
+            stored, why = None, f"its config cannot be read ({err})"
+        else:
+            why = _config_changes(stored.to_dict(), expected.to_dict())
+        if stored != expected:
+            raise ConfigError(
+                f"{path} holds the series of a different config than point {index} of the table"
+                f" {self.path}.npz: {why or 'the configs differ'}. Another sweep wrote into this"
+                " .points folder (two grids into one out?). Rerun the sweep into a new out path.")
+        return arrays
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> SweepResult:
-        """Read the table written by ``sweep`` at ``path``."""
+        """Read the table written by ``sweep`` at ``path`` (stem, ``.npz`` or ``.csv``).
+
+        Raises ``ConfigError`` naming the file and what was expected for a missing file (also a
+        ``FileNotFoundError``), a file that is not a sweep table (a trajectory, a text file) or a
+        truncated one.
+        """
         stem = _stem(path)
-        with np.load(stem + ".npz", allow_pickle=False) as data:
+        meta, rows = _read_table(stem)
+        try:
+            grid = {k: [_decode_value(v) for v in vals] for k, vals in meta["grid"]}
+            base = SimulationConfig.from_dict(meta["base_config"])
+            options = meta["options"]
+        except (KeyError, TypeError, ValueError) as err:
+            if isinstance(err, ConfigError):
+                raise ConfigError(f"{stem}.npz: the sweep's stored config cannot be read by"
+                                  f" this version of taichi_grains: {err}") from None
+            raise ConfigError(f"{stem}.npz: the sweep table's meta_json is incomplete"
+                              f" ({type(err).__name__}: {err}); expected a table written by"
+                              " tg.sweep.") from None
+        return cls(stem, base, grid, options, rows)
+
+
+class _MissingTable(ConfigError, FileNotFoundError):
+    """No sweep table at the path (a ``ConfigError`` that is also a ``FileNotFoundError``)."""
+
+
+_EXPECTED = f"a sweep table written by tg.sweep (an .npz with kind {SWEEP_KIND!r})"
+
+
+def _read_table(stem: str) -> tuple[dict, list]:
+    """``(meta, rows)`` of the table ``<stem>.npz``; ``ConfigError`` for anything else."""
+    path = stem + ".npz"
+    if not os.path.exists(path):
+        raise _MissingTable(f"{path}: no such file; expected {_EXPECTED}.")
+    try:
+        with open(path, "rb") as handle:
+            magic = handle.read(4)
+        if magic not in (b"PK\x03\x04", b"PK\x05\x06"):
+            raise ConfigError(f"{path} is not an .npz (zip) file; expected {_EXPECTED}.")
+        with np.load(path, allow_pickle=False) as data:
+            files = set(data.files)
+            kind = str(data["kind"]) if "kind" in files else None
+            if kind is None and {"config_json", "position"} <= files:
+                kind = TRAJECTORY_KIND
+            if kind == TRAJECTORY_KIND:
+                raise ConfigError(f"{path} is a trajectory file (kind {TRAJECTORY_KIND!r}), not"
+                                  " a sweep table: read it with tg.Trajectory.load; expected"
+                                  f" {_EXPECTED}.")
+            if kind is not None and kind != SWEEP_KIND:
+                raise ConfigError(f"{path} has kind {kind!r}; expected {_EXPECTED}.")
+            if kind is None and not {"meta_json", "rows_json"} <= files:
+                raise ConfigError(f"{path} has no kind tag and no sweep meta_json (arrays:"
+                                  f" {sorted(files)}); expected {_EXPECTED}.")
+            missing = {"format_version", "meta_json", "rows_json"} - files
+            if missing:
+                raise ConfigError(f"{path} is a sweep table without {sorted(missing)}: it is"
+                                  " damaged; rerun the sweep into a new out path.")
             version = int(data["format_version"])
-            if version != FORMAT_VERSION:
-                raise ConfigError(f"{stem}.npz: sweep format_version = {version} is not supported"
-                                  f" (this library reads {FORMAT_VERSION}).")
-            meta = json.loads(str(data["meta_json"]))
-            rows = json.loads(str(data["rows_json"]))
-        grid = {k: [_decode_value(v) for v in vals] for k, vals in meta["grid"]}
-        return cls(stem, SimulationConfig.from_dict(meta["base_config"]), grid,
-                   meta["options"], rows)
+            if version not in READABLE_VERSIONS:
+                raise ConfigError(f"{path}: sweep format_version = {version} is not supported"
+                                  f" (this library reads {list(READABLE_VERSIONS)}).")
+            meta_text, rows_text = str(data["meta_json"]), str(data["rows_json"])
+        meta, rows = json.loads(meta_text), json.loads(rows_text)
+    except ConfigError:
+        raise
+    except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile, zlib.error) as err:
+        raise ConfigError(f"{path} cannot be read as a sweep table ({type(err).__name__}: {err});"
+                          f" the file is truncated or damaged; expected {_EXPECTED}.") from None
+    if (not isinstance(meta, dict) or not isinstance(rows, list)
+            or not all(isinstance(r, dict) for r in rows)):
+        raise ConfigError(f"{path}: meta_json/rows_json are not a sweep's; expected {_EXPECTED}.")
+    return meta, [_row_from_json(r) for r in rows]
 
 
 def _point_values(grid: Mapping, index: int) -> dict:
@@ -310,16 +487,21 @@ def _meta(base: SimulationConfig, grid: Mapping, options: Mapping) -> dict:
 
 
 def _hash(meta: Mapping) -> str:
-    return hashlib.sha256(json.dumps(meta, sort_keys=True).encode()).hexdigest()[:16]
+    return hashlib.sha256(_dumps(meta, sort_keys=True).encode()).hexdigest()[:16]
+
+
+def _config_changes(old: Mapping, new: Mapping, prefix: str = "") -> str:
+    """``"key: old -> new; ..."`` for the keys where two config dicts differ."""
+    return "; ".join(f"{prefix}{key}: {old.get(key)!r} -> {new.get(key)!r}"
+                     for key in sorted(set(new) | set(old)) if new.get(key) != old.get(key))
 
 
 def _check_resume(stem: str, meta: dict, old: dict) -> None:
     """Refuse to mix points of a different sweep into ``stem``; say what changed."""
     changes = []
-    new_base, old_base = meta["base_config"], old["base_config"]
-    for key in sorted(set(new_base) | set(old_base)):
-        if new_base.get(key) != old_base.get(key):
-            changes.append(f"base_config.{key}: {old_base.get(key)!r} -> {new_base.get(key)!r}")
+    base_changes = _config_changes(old["base_config"], meta["base_config"], "base_config.")
+    if base_changes:
+        changes.append(base_changes)
     new_grid, old_grid = dict(meta["grid"]), dict(old["grid"])
     if list(new_grid) != list(old_grid):
         changes.append(f"grid keys: {list(old_grid)} -> {list(new_grid)}")
@@ -342,10 +524,11 @@ def _check_resume(stem: str, meta: dict, old: dict) -> None:
 
 def _write_tables(stem: str, meta: dict, digest: str, rows: list) -> None:
     rows = sorted(rows, key=lambda r: r["index"])
-    arrays = {"meta_json": np.array(json.dumps(meta, sort_keys=True)),
-              "rows_json": np.array(json.dumps(rows)),
+    arrays = {"kind": np.array(SWEEP_KIND),
+              "meta_json": np.array(_dumps(meta, sort_keys=True)),
+              "rows_json": np.array(_dumps(rows)),
               "hash": np.array(digest), "format_version": np.array(FORMAT_VERSION),
-              "base_config_json": np.array(json.dumps(meta["base_config"], sort_keys=True))}
+              "base_config_json": np.array(_dumps(meta["base_config"], sort_keys=True))}
     if rows:
         for name in rows[0]:
             values = [r[name] for r in rows]
@@ -355,10 +538,11 @@ def _write_tables(stem: str, meta: dict, digest: str, rows: list) -> None:
                 arrays[f"col_{name}"] = np.array([str(v) for v in values])
     atomic_write(stem + ".npz", lambda h: np.savez(h, **arrays))
     text = io.StringIO()
-    text.write(f"# taichi_grains sweep, format {FORMAT_VERSION}, hash {digest}\n")
-    text.write(f"# base_config: {json.dumps(meta['base_config'], sort_keys=True)}\n")
-    text.write(f"# grid: {json.dumps(meta['grid'], sort_keys=True)}\n")
-    text.write(f"# options: {json.dumps(meta['options'], sort_keys=True)}\n")
+    text.write(f"# taichi_grains sweep, kind {SWEEP_KIND}, format {FORMAT_VERSION},"
+               f" hash {digest}\n")
+    text.write(f"# base_config: {_dumps(meta['base_config'], sort_keys=True)}\n")
+    text.write(f"# grid: {_dumps(meta['grid'], sort_keys=True)}\n")
+    text.write(f"# options: {_dumps(meta['options'], sort_keys=True)}\n")
     if rows:
         writer = csv.DictWriter(text, fieldnames=list(rows[0]), lineterminator="\n")
         writer.writeheader()
@@ -373,32 +557,46 @@ def _write_series(stem: str, index: int, config: SimulationConfig, series: Mappi
     atomic_write(_series_path(stem, index), lambda h: np.savez(h, **arrays))
 
 
-class _SweepProgress:
-    """Points done, elapsed time and ETA on stderr, or a user callable."""
+def _lock(stem: str) -> filelock.BaseFileLock:
+    """Take the sweep lock ``<stem>.lock`` now, or raise ``ConfigError`` if another process
+    (or another sweep in this one) holds it."""
+    path = stem + ".lock"
+    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+    lock = filelock.FileLock(path, timeout=0)
+    try:
+        lock.acquire()
+    except filelock.Timeout:
+        raise ConfigError(
+            f"sweep(out={stem!r}): another sweep is running into {stem}.npz (it holds the lock"
+            f" {path}), and two sweeps into one out would overwrite each other's rows. Wait for"
+            " it to finish (then rerun this one to resume), or use another out path.") from None
+    return lock
 
-    def __init__(self, total: int, done: int, progress):
-        self.total, self.done0 = total, done
-        self.callback = progress if callable(progress) else None
-        self.enabled = bool(progress) if progress is not None else sys.stderr.isatty()
-        self.start = _time.perf_counter()
 
-    def update(self, done: int):
-        elapsed = _time.perf_counter() - self.start
-        new = done - self.done0
-        eta = elapsed / new * (self.total - done) if new > 0 else math.nan
-        if self.callback is not None:
-            self.callback(done, self.total, elapsed, eta)
-            return
-        if not self.enabled:
-            return
-        frac = done / max(self.total, 1)
-        bar = "#" * int(30 * frac) + "." * (30 - int(30 * frac))
-        left = f"ETA {eta:7.1f} s" if math.isfinite(eta) else "ETA    -   "
-        sys.stderr.write(f"\rsweep [{bar}] {done}/{self.total} points, {elapsed:7.1f} s elapsed,"
-                         f" {left} ")
-        if done >= self.total:
-            sys.stderr.write("\n")
-        sys.stderr.flush()
+def _remove_stale_temporaries(stem: str, now: float | None = None) -> list[str]:
+    """Remove temporary files left by a killed write (``trajectory.atomic_path``'s ``.tmp-*``).
+
+    Call with the sweep lock held. Everything matching ``.tmp-*`` in ``<stem>.points/`` is ours
+    and goes; ``.tmp-*.npz`` / ``.tmp-*.csv`` next to the stem go only when unmodified for
+    ``STALE_TMP_SECONDS``, since that folder may hold other writers' temporaries. Returns the
+    removed paths.
+    """
+    now = _time.time() if now is None else now
+    folder = os.path.dirname(os.path.abspath(stem))
+    candidates = [(p, 0.0) for p in glob.glob(os.path.join(glob.escape(stem + ".points"),
+                                                           ".tmp-*"))]
+    for ext in (".npz", ".csv"):
+        candidates += [(p, STALE_TMP_SECONDS)
+                       for p in glob.glob(os.path.join(glob.escape(folder), ".tmp-*" + ext))]
+    removed = []
+    for path, min_age in candidates:
+        try:
+            if now - os.stat(path).st_mtime >= min_age and os.path.isfile(path):
+                os.unlink(path)
+                removed.append(path)
+        except FileNotFoundError:  # its writer renamed or removed it meanwhile
+            pass
+    return removed
 
 
 # ----------------------------------------------------------------------------- sweep
@@ -425,8 +623,9 @@ def sweep(base_config: SimulationConfig, out: str | os.PathLike, *, executor=Non
         Systems simulated together in one engine (one thread each) [-]; None: the number of
         CPU cores. Points sharing a geometry are batched together, in grid order.
     progress : bool, callable or None
-        Show points done and the ETA on stderr (None: when stderr is a terminal), or call
-        ``progress(done, total, elapsed_s, eta_s)`` after every finished batch.
+        Show points done and the ETA on stderr (a tqdm bar, ``taichi_grains.progress``; None:
+        when stderr is a terminal), or call ``progress(done, total, elapsed_s, eta_s)`` after
+        every finished batch.
     transient : float or None
         Time skipped before the spectrum and the T~ mean [s]; None: max(0.5 s, 35 cycles) per
         point. It must be shorter than the duration.
@@ -437,16 +636,29 @@ def sweep(base_config: SimulationConfig, out: str | os.PathLike, *, executor=Non
     n_compartments : int
         N_c for T~ and the heights [-] (paper: 50).
     **grid
-        SimulationConfig field names with lists of values, e.g. ``frequency=[40.0, 70.0],
-        gamma=[10.0, 20.0], restitution=[tg.DryRestitution(), tg.WetRestitution()]``.
+        SimulationConfig field names with 1-D lists of values (lists, tuples, ranges or NumPy
+        arrays; NumPy numbers become Python ones), e.g. ``frequency=[40.0, 70.0],
+        gamma=np.arange(10, 40, 2.5), restitution=[tg.DryRestitution(), tg.WetRestitution()],
+        friction=[None, tg.CoulombFriction(mu=0.5, beta0=0.35)]``.
 
     Returns
     -------
     SweepResult with every point (also readable later with ``SweepResult.load(out)``).
+
+    Raises
+    ------
+    ConfigError
+        Invalid arguments; a different sweep already in ``out``; another sweep running into
+        ``out`` right now (the ``<out>.lock`` is held); ``<out>.npz`` is not a sweep table.
     """
     grid = _check_grid(base_config, grid)
-    criterion = dict(criterion or {})
+    criterion = {k: _python_scalar(v) for k, v in dict(criterion or {}).items()}
     criterion.setdefault("max_period", 4)
+    for key, value in criterion.items():
+        if isinstance(value, float) and not math.isfinite(value):
+            raise ConfigError(f"sweep(criterion={{{key!r}: {value!r}}}) is invalid: the sweep"
+                              " table stores its options as strict JSON, which has no NaN or"
+                              " infinity; give a finite number.")
     if transient is not None and not (isinstance(transient, (int, float)) and transient >= 0):
         raise ConfigError(f"sweep(transient={transient!r}) is invalid: give None or a time >= 0"
                           " [s].")
@@ -462,7 +674,7 @@ def sweep(base_config: SimulationConfig, out: str | os.PathLike, *, executor=Non
                "n_compartments": int(n_compartments)}
     stem = _stem(out)
     # Through JSON, so tuples, numpy scalars and ints-as-floats compare as they are stored.
-    meta = json.loads(json.dumps(_meta(base_config, grid, options)))
+    meta = json.loads(_dumps(_meta(base_config, grid, options)))
     digest = _hash(meta)
 
     # Build (and so validate) every config before anything runs.
@@ -483,11 +695,26 @@ def sweep(base_config: SimulationConfig, out: str | os.PathLike, *, executor=Non
                               f" duration {c.duration:g} s, so nothing is left to analyse."
                               " Use a longer duration or pass a shorter transient=.")
 
+    lock = _lock(stem)
+    try:
+        return _run_locked(stem, meta, digest, grid, configs, n_points, batch_size, progress,
+                           executor, options)
+    finally:
+        lock.release()
+
+
+def _run_locked(stem, meta, digest, grid, configs, n_points, batch_size, progress, executor,
+                task_options) -> SweepResult:
+    """The body of ``sweep`` once it holds the ``<stem>.lock``."""
+    _remove_stale_temporaries(stem)
     rows: list[dict] = []
-    if os.path.exists(stem + ".npz"):
-        with np.load(stem + ".npz", allow_pickle=False) as data:
-            old = json.loads(str(data["meta_json"]))
-            rows = json.loads(str(data["rows_json"]))
+    exists = os.path.exists(stem + ".npz")
+    if exists:
+        try:
+            old, rows = _read_table(stem)
+        except ConfigError as err:
+            raise ConfigError(f"sweep(out={stem!r}) cannot resume: {err} Use another out"
+                              " path.") from None
         _check_resume(stem, meta, old)
     finished = {r["index"] for r in rows}
     pending = [i for i in range(n_points) if i not in finished]
@@ -501,40 +728,40 @@ def sweep(base_config: SimulationConfig, out: str | os.PathLike, *, executor=Non
     batches = [members[j:j + batch_size] for members in groups.values()
                for j in range(0, len(members), batch_size)]
 
-    bar = _SweepProgress(n_points, len(rows), progress)
-    if rows or not pending:
-        bar.update(len(rows))
-    task_options = {"transient": transient, "criterion": criterion,
-                    "height_stride": height_stride, "n_compartments": int(n_compartments)}
+    with progress_bar(n_points, progress, unit="point", desc="sweep",
+                      initial=len(rows)) as bar:
+        if rows or not pending:
+            bar.update_to(len(rows))
 
-    def finish(batch, records):
-        for i, rec in zip(batch, records):
-            _write_series(stem, i, configs[i], rec["series"])
-            row = {"index": i}
-            row.update({k: _column_value(v) for k, v in _point_values(grid, i).items()})
-            row.update(rec["row"])
-            rows.append(row)
-        _write_tables(stem, meta, digest, rows)
-        bar.update(len(rows))
+        def finish(batch, records):
+            for i, rec in zip(batch, records):
+                _write_series(stem, i, configs[i], rec["series"])
+                row = {"index": i}
+                row.update({k: _column_value(v) for k, v in _point_values(grid, i).items()})
+                row.update(rec["row"])
+                rows.append(row)
+            _write_tables(stem, meta, digest, rows)
+            bar.update_to(len(rows))
 
-    if not os.path.exists(stem + ".npz"):
-        _write_tables(stem, meta, digest, rows)
-    if executor is None:
-        for batch in batches:
-            finish(batch, run_batch([configs[i] for i in batch], **task_options))
-    else:
-        futures = [(batch, executor.submit(run_batch, [configs[i].to_dict() for i in batch],
-                                           **task_options)) for batch in batches]
-        while futures:
-            waiting = []
-            for batch, fut in futures:
-                if fut.done():
-                    finish(batch, fut.result())
-                else:
-                    waiting.append((batch, fut))
-            futures = waiting
-            if futures:
-                _time.sleep(0.05)
+        if not exists:
+            _write_tables(stem, meta, digest, rows)
+        if executor is None:
+            for batch in batches:
+                finish(batch, run_batch([configs[i] for i in batch], **task_options))
+        else:
+            futures = [(batch, executor.submit(run_batch,
+                                               [configs[i].to_dict() for i in batch],
+                                               **task_options)) for batch in batches]
+            while futures:
+                waiting = []
+                for batch, fut in futures:
+                    if fut.done():
+                        finish(batch, fut.result())
+                    else:
+                        waiting.append((batch, fut))
+                futures = waiting
+                if futures:
+                    _time.sleep(0.05)
     return SweepResult.load(stem)
 
 

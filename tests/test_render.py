@@ -15,6 +15,8 @@ import taichi_grains as tg
 from taichi_grains import analysis as an
 from taichi_grains import render as rd
 from taichi_grains.render import video as video_module
+from taichi_grains.render.gsd_export import box_height
+from taichi_grains.render.metadata import PNG_KEY, provenance_json, write_sidecar
 
 RED = (255, 0, 0)
 
@@ -203,8 +205,9 @@ def test_gsd_export_round_trips(traj, tmp_path):
         for k in (0, traj.n_frames - 1):
             frame = handle[k]
             assert frame.configuration.dimensions == 2
-            np.testing.assert_allclose(frame.configuration.box, [c.width, c.height, 0, 0, 0, 0],
-                                       rtol=1e-6)
+            # The box is padded in the vertical (issue 13), not [L_x, L_z]: see the tests below.
+            np.testing.assert_allclose(frame.configuration.box,
+                                       [c.width, box_height(c), 0, 0, 0, 0], rtol=1e-6)
             assert frame.particles.N == c.n_particles and frame.particles.types == ["A"]
             zc = frame.log["taichi_grains/container_z"][0]
             assert zc == pytest.approx(traj.container_z[k], rel=1e-12, abs=1e-15)
@@ -228,3 +231,96 @@ def test_gsd_missing_gives_an_install_hint(traj, tmp_path, monkeypatch):
     monkeypatch.setitem(sys.modules, "gsd.hoomd", None)
     with pytest.raises(ImportError, match=r"pip install taichi_grains\[gsd\]"):
         rd.export_gsd(traj, tmp_path / "x.gsd")
+
+
+# ----------------------------------------------------------------------------- issue 13
+def _strict_loads(text):
+    """json.loads that refuses the non-standard NaN / Infinity tokens."""
+    def refuse(token):
+        raise ValueError(f"non-strict JSON token {token}")
+
+    return json.loads(text, parse_constant=refuse)
+
+
+def test_sidecars_and_png_metadata_are_strict_json(traj, tmp_path):
+    fig = rd.new_figure(figsize=(2.0, 2.0), dpi=50)
+    extra = {"nan": math.nan, "inf": [1.0, -math.inf], "np": np.float64("nan"),
+             "count": np.int64(3), "array": np.array([0.5, np.nan])}
+    run = tg.Trajectory(traj.time, traj.position, traj.velocity, traj.container_z, traj.config,
+                        {"rest_velocity": math.nan, "counters": np.array([1, 2])})
+    path = rd.save_figure(fig, tmp_path / "nan.png", run, extra=extra)
+    side = _strict_loads((tmp_path / "nan.json").read_text())
+    assert side["figure"] == {"nan": None, "inf": [1.0, None], "np": None, "count": 3,
+                              "array": [0.5, None]}
+    assert side["configs"][0]["run"] == {"rest_velocity": None, "counters": [1, 2]}
+    assert side == rd.read_png_metadata(path)
+    from PIL import Image
+
+    with Image.open(path) as image:
+        _strict_loads(image.text[PNG_KEY])
+    assert _strict_loads(provenance_json({"x": math.inf})) == {"x": None}
+    written = write_sidecar(tmp_path / "other.gsd", {"x": [math.nan]})
+    assert _strict_loads(open(written).read()) == {"x": [None]}
+
+
+def _two_walls_traj():
+    """Three particles: A on the bottom, B under the lid above A, C touching A's side."""
+    config = tg.SimulationConfig(n_particles=3, duration=0.01, gamma=20.0)
+    d, r = config.diameter, config.radius
+    t = np.arange(config.n_frames) * config.frame_interval
+    zc = config.amplitude * np.sin(config.angular_frequency * t)
+    position = np.empty((t.shape[0], 3, 2))
+    position[:, :, 0] = [0.5 * config.width, 0.5 * config.width, 0.5 * config.width + 1.02 * d]
+    position[:, 0, 1] = zc + r
+    position[:, 1, 1] = zc + config.height - r
+    position[:, 2, 1] = zc + r
+    return tg.Trajectory(t, position, np.zeros_like(position), zc, config)
+
+
+@pytest.mark.parametrize("frame", ["container", "lab"])
+def test_gsd_box_is_padded_so_nothing_wraps_through_the_lid(frame, tmp_path):
+    gsd_hoomd = pytest.importorskip("gsd.hoomd")
+    run = _two_walls_traj()
+    c = run.config
+    path = rd.export_gsd(run, tmp_path / f"{frame}.gsd", frame=frame)
+    with gsd_hoomd.open(path, mode="r") as handle:
+        assert len(handle) == run.n_frames
+        for k in range(run.n_frames):
+            snap = handle[k]
+            lx, ly, lz = snap.configuration.box[:3]
+            assert snap.configuration.dimensions == 2 and lz == 0  # HOOMD's 2D box
+            assert lx == pytest.approx(c.width, rel=1e-6)
+            assert ly >= c.height + 2 * c.amplitude + 2 * c.diameter
+            pos = snap.particles.position.astype(np.float64)
+            assert np.all(np.abs(pos[:, 0]) <= lx / 2) and np.all(pos[:, 2] == 0)
+            # Every particle more than d inside the vertical box edges.
+            assert np.all(np.abs(pos[:, 1]) < ly / 2 - c.diameter)
+            # The periodic image of the lid particle is far from the bottom particle.
+            gap = ly - (pos[1, 1] - pos[0, 1])
+            assert gap > 2 * c.diameter
+            offset = c.height / 2 + (run.container_z[k] if frame == "container" else 0.0)
+            np.testing.assert_allclose(pos[:, 1] + offset, run.position[k, :, 1], atol=2e-8)
+        blob = handle[0].log["taichi_grains/config_json"].tobytes().decode()
+        assert _strict_loads(blob)["figure"]["frame"] == frame
+    with pytest.raises(ValueError, match="frame"):
+        rd.export_gsd(run, tmp_path / "x.gsd", frame="wall")
+
+
+def test_freud_finds_no_neighbours_through_the_lid(tmp_path):
+    gsd_hoomd = pytest.importorskip("gsd.hoomd")
+    freud = pytest.importorskip("freud")
+    run = _two_walls_traj()
+    d = run.config.diameter
+    path = rd.export_gsd(run, tmp_path / "walls.gsd")
+    with gsd_hoomd.open(path, mode="r") as handle:
+        for k in (0, run.n_frames // 3, run.n_frames - 1):
+            snap = handle[k]
+            box = freud.box.Box.from_box(snap.configuration.box,
+                                         dimensions=snap.configuration.dimensions)
+            assert box.is2D
+            points = snap.particles.position
+            query = freud.locality.AABBQuery(box, points)
+            nlist = query.query(points, {"r_max": 1.05 * d, "exclude_ii": True}).toNeighborList()
+            pairs = {tuple(sorted(p)) for p in nlist[:]}
+            # A-C touch side by side (the query works); A-B (bottom-lid) is not a pair.
+            assert pairs == {(0, 2)}

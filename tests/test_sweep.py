@@ -6,9 +6,11 @@ chunk = 1024 frames): one compile for the whole file.
 
 from __future__ import annotations
 
+import importlib
 import json
 import math
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -16,12 +18,16 @@ import textwrap
 import time
 from pathlib import Path
 
+import filelock
 import numpy as np
 import pytest
 
 import taichi_grains as tg
 from taichi_grains.reference import orbit_period, takeoff_phase
-from taichi_grains.sweep import TIMING_COLUMNS, SweepResult
+from taichi_grains.sweep import SWEEP_KIND, TIMING_COLUMNS, SweepResult
+
+# The module (``tg.sweep`` and ``taichi_grains.sweep`` as an attribute are the function).
+sweep_module = importlib.import_module("taichi_grains.sweep")
 
 D = 0.8e-3
 ROOT = Path(__file__).resolve().parents[1]
@@ -158,6 +164,10 @@ def test_resume_after_kill(reference, tmp_path):
                     break
             time.sleep(0.1)
         assert rows, proc.stderr.read().decode()[-2000:] if proc.poll() is not None else "timeout"
+        # Two processes, one out: the second sweep fails at once (the first holds the lock).
+        with pytest.raises(tg.ConfigError, match=r"another sweep is running.*killed\.lock"):
+            tg.sweep(BASE, out=out, **OPTIONS, **GRID)
+        assert proc.poll() is None
     finally:
         proc.send_signal(signal.SIGKILL)
         proc.wait()
@@ -211,3 +221,205 @@ def test_scenes_quick(scene, tmp_path):
     for csv_path in tables:
         result = SweepResult.load(csv_path)
         assert result.complete and all(r["status"] == 0 for r in result.rows)
+
+
+# ----------------------------------------------------------------------------- issue 13
+def _strict_loads(text):
+    """json.loads that refuses the non-standard NaN / Infinity tokens."""
+    def refuse(token):
+        raise ValueError(f"non-strict JSON token {token}")
+
+    return json.loads(text, parse_constant=refuse)
+
+
+FAKE_GRID = {"gamma": [10.0, 20.0], "friction": [None, tg.CoulombFriction(mu=0.4, beta0=0.2)]}
+FAKE_OPTIONS = {"transient": 0.1, "criterion": {"max_period": 4}, "height_stride": None,
+                "n_compartments": 50}
+
+
+def _fake_table(stem, rows_done=(0, 1, 2, 3), grid=FAKE_GRID):
+    """Write a sweep table and its point files with made-up results (no engine)."""
+    meta = json.loads(sweep_module._dumps(sweep_module._meta(BASE, grid, FAKE_OPTIONS)))
+    rows = []
+    for i in rows_done:
+        values = sweep_module._point_values(grid, i)
+        row = {"index": i}
+        row.update({k: sweep_module._column_value(v) for k, v in values.items()})
+        row.update(status=0, message="", period=1, T_mean=math.nan if i == 0 else 0.5 * i,
+                   T_std=math.inf, wall_seconds=1.0)
+        rows.append(row)
+        sweep_module._write_series(stem, i, BASE.replace(**values),
+                                   {"zcm": np.arange(5.0) + i, "T_rescaled": np.full(5, np.nan)})
+    sweep_module._write_tables(stem, meta, sweep_module._hash(meta), rows)
+    return rows
+
+
+def test_tables_are_strict_json_and_nan_reads_back(tmp_path):
+    stem = str(tmp_path / "fake")
+    _fake_table(stem)
+    with np.load(stem + ".npz") as data:
+        assert str(data["kind"]) == SWEEP_KIND
+        rows = _strict_loads(str(data["rows_json"]))
+        _strict_loads(str(data["meta_json"]))
+        _strict_loads(str(data["base_config_json"]))
+    assert rows[0]["T_mean"] is None and rows[1]["T_mean"] == 0.5 and rows[0]["T_std"] is None
+    header = [line for line in Path(stem + ".csv").read_text().splitlines()
+              if line.startswith("# ")][1:]
+    assert [line.split(":")[0] for line in header] == ["# base_config", "# grid", "# options"]
+    for line in header:
+        _strict_loads(line.split(": ", 1)[1])
+    result = SweepResult.load(stem)
+    t_mean = result.column("T_mean")
+    assert t_mean.dtype == np.float64 and math.isnan(t_mean[0]) and t_mean[1] == 0.5
+    assert np.all(np.isnan(result.column("T_std")))  # inf is stored as null, read as NaN
+
+
+def test_non_finite_criterion_is_refused(tmp_path):
+    with pytest.raises(tg.ConfigError, match="criterion.*strict JSON"):
+        tg.sweep(BASE, out=tmp_path / "x", criterion={"min_snr": math.inf}, transient=0.1,
+                 gamma=[10.0])
+    assert not (tmp_path / "x.npz").exists()
+
+
+def test_friction_grid_values_round_trip_through_the_table(tmp_path):
+    friction = tg.CoulombFriction(mu=0.4, beta0=0.2)
+    encoded = json.loads(json.dumps(sweep_module._encode_value(friction)))
+    assert sweep_module._decode_value(encoded) == friction
+    assert sweep_module._column_value(friction) == "coulomb mu=0.4 beta0=0.2"
+    stem = str(tmp_path / "rough")
+    _fake_table(stem)
+    result = SweepResult.load(stem)
+    assert result.grid["friction"] == [None, friction]
+    assert [r["friction"] for r in result.rows] == ["", "coulomb mu=0.4 beta0=0.2"] * 2
+    assert result.config(3) == BASE.replace(gamma=20.0, friction=friction)
+    assert result.config(3).friction == friction and result.config(2).friction is None
+    np.testing.assert_array_equal(result.series(3)["zcm"], np.arange(5.0) + 3)
+
+
+def test_series_refuses_a_point_file_of_another_grid(tmp_path):
+    stem = str(tmp_path / "mixed")
+    _fake_table(stem, rows_done=(0, 1))
+    result = SweepResult.load(stem)
+    np.testing.assert_array_equal(result.series(1)["zcm"], np.arange(5.0) + 1)
+    # Another grid wrote its own point 1 into the same .points folder.
+    sweep_module._write_series(stem, 1, BASE.replace(gamma=35.0),
+                               {"zcm": np.zeros(5), "T_rescaled": np.zeros(5)})
+    with pytest.raises(tg.ConfigError, match=r"mixed\.points.*000001\.npz.*different config"
+                                             r".*gamma: 35\.0 -> 10\.0.*new out"):
+        result.series(1)
+    with pytest.raises(tg.ConfigError, match="no series for point 3"):
+        result.series(3)
+    with pytest.raises(tg.ConfigError, match="point index 4 is invalid"):
+        result.series(4)
+
+
+def test_load_names_the_file_and_what_was_expected(tmp_path):
+    expected = r"expected a sweep table written by tg\.sweep"
+    text = tmp_path / "notes.npz"
+    text.write_text("gamma,period\n10,1\n")
+    with pytest.raises(tg.ConfigError, match=r"notes\.npz is not an \.npz \(zip\) file.*"
+                                             + expected):
+        SweepResult.load(text)
+    config = tg.SimulationConfig(n_particles=2, duration=0.01)
+    n = config.n_frames
+    traj = tg.Trajectory(np.arange(n) * config.frame_interval, np.zeros((n, 2, 2)),
+                         np.zeros((n, 2, 2)), np.zeros(n), config)
+    traj.save(tmp_path / "run.npz")
+    with pytest.raises(tg.ConfigError, match=r"run\.npz is a trajectory file .*"
+                                             r"taichi_grains\.trajectory.*Trajectory\.load"):
+        SweepResult.load(tmp_path / "run.npz")
+    np.savez(tmp_path / "foreign.npz", x=np.arange(3))
+    with pytest.raises(tg.ConfigError, match=r"foreign\.npz has no kind tag.*" + expected):
+        SweepResult.load(tmp_path / "foreign.npz")
+    np.savez(tmp_path / "other.npz", kind=np.array("someone.else"))
+    with pytest.raises(tg.ConfigError, match=r"other\.npz has kind 'someone\.else'"):
+        SweepResult.load(tmp_path / "other")
+    stem = str(tmp_path / "cut")
+    _fake_table(stem)
+    data = Path(stem + ".npz").read_bytes()
+    Path(stem + ".npz").write_bytes(data[: len(data) // 2])
+    with pytest.raises(tg.ConfigError, match=r"cut\.npz cannot be read as a sweep table.*"
+                                             r"truncated"):
+        SweepResult.load(stem + ".csv")
+    with pytest.raises(tg.ConfigError, match=r"missing\.npz: no such file.*" + expected) as err:
+        SweepResult.load(tmp_path / "missing")
+    assert isinstance(err.value, FileNotFoundError)
+    # A sweep into an out that holds a foreign file refuses to touch it.
+    with pytest.raises(tg.ConfigError, match=r"cannot resume.*run\.npz is a trajectory file"):
+        tg.sweep(BASE, out=tmp_path / "run", transient=0.1, gamma=[10.0])
+
+
+def test_old_tables_without_kind_tag_still_load(tmp_path):
+    stem = str(tmp_path / "old")
+    _fake_table(stem, rows_done=(0,))
+    with np.load(stem + ".npz") as data:
+        arrays = {k: data[k] for k in data.files if k != "kind"}
+    rows = json.loads(str(arrays["rows_json"]))
+    rows[0]["T_mean"] = math.nan
+    arrays["rows_json"] = np.array(json.dumps(rows))  # version 1 wrote bare NaN
+    assert "NaN" in str(arrays["rows_json"])
+    arrays["format_version"] = np.array(1)
+    np.savez(stem + ".npz", **arrays)
+    result = SweepResult.load(stem)
+    assert len(result.rows) == 1 and math.isnan(result.rows[0]["T_mean"])
+
+
+def test_second_sweep_into_the_same_out_fails_at_once(tmp_path):
+    out = tmp_path / "busy"
+    with filelock.FileLock(str(out) + ".lock", timeout=0):
+        with pytest.raises(tg.ConfigError, match=r"another sweep is running into .*busy\.npz"
+                                                 r".*busy\.lock.*Wait for it.*another out"):
+            tg.sweep(BASE, out=out, **OPTIONS, **GRID)
+    assert not (tmp_path / "busy.npz").exists()
+
+
+def test_resume_cleans_stale_temporaries_and_releases_the_lock(reference):
+    result, _ = reference
+    folder = Path(result.path).parent
+    points = Path(result.path + ".points")
+    old = time.time() - 2 * sweep_module.STALE_TMP_SECONDS
+    ours = points / ".tmp-killed.npz"          # fresh, but in our points folder: ours
+    stale = [folder / ".tmp-stale.npz", folder / ".tmp-stale.csv"]
+    fresh = folder / ".tmp-fresh.npz"          # maybe another writer's, in progress
+    other = folder / ".tmp-stale.png"          # not a sweep's kind of file
+    for p in [ours, *stale, fresh, other]:
+        p.write_bytes(b"half")
+    for p in [*stale, other]:
+        os.utime(p, (old, old))
+    try:
+        again = tg.sweep(BASE, out=result.path, **OPTIONS, **GRID)
+        assert again.rows == result.rows
+        assert not ours.exists() and not any(p.exists() for p in stale)
+        assert fresh.exists() and other.exists()
+    finally:
+        for p in (fresh, other):
+            p.unlink(missing_ok=True)
+    # The lock is released when the sweep returns.
+    with filelock.FileLock(result.path + ".lock", timeout=0):
+        pass
+
+
+def test_grids_accept_array_likes_and_numpy_numbers(reference, capsys):
+    result, _ = reference
+    # NumPy arrays and tuples are the same grid as the lists: the finished sweep resumes, and
+    # progress=True draws one tqdm bar on stderr.
+    again = tg.sweep(BASE, out=result.path, **OPTIONS, progress=True,
+                     gamma=np.arange(10.0, 30.0, 10.0), frequency=(np.float64(50), 70.0))
+    assert again.rows == result.rows
+    assert re.search(r"sweep: 100%.*4/4 \[", capsys.readouterr().err)
+    checked = sweep_module._check_grid(BASE, {"gamma": np.arange(10, 40, 2.5),
+                                              "n_particles": np.array([10, 20]),
+                                              "seed": range(3),
+                                              "frames_per_cycle": (np.int32(40),)})
+    assert checked["gamma"][:3] == [10.0, 12.5, 15.0] and len(checked["gamma"]) == 12
+    assert all(type(v) is float for v in checked["gamma"])
+    assert checked["n_particles"] == [10, 20] and all(type(v) is int
+                                                      for v in checked["n_particles"])
+    assert checked["seed"] == [0, 1, 2] and checked["frames_per_cycle"] == [40]
+    assert BASE.replace(n_particles=checked["n_particles"][0]).n_particles == 10
+    with pytest.raises(tg.ConfigError, match=r"grid gamma has shape \(2, 2\).*1-D"):
+        sweep_module._check_grid(BASE, {"gamma": np.array([[10.0, 20.0], [30.0, 40.0]])})
+    with pytest.raises(tg.ConfigError, match=r"grid restitution='dry' is invalid.*list"):
+        sweep_module._check_grid(BASE, {"restitution": "dry"})
+    with pytest.raises(tg.ConfigError, match="list of values"):
+        sweep_module._check_grid(BASE, {"gamma": np.float64(10.0)})

@@ -12,6 +12,9 @@ The JSON is ``{"software": ..., "configs": [{"label": ..., "config": {...}, "res
 rebuilds the config through ``SimulationConfig.from_dict``), ``resolved`` holds the derived values
 the run used, and ``run`` is the trajectory's run metadata. Files are written atomically.
 
+The JSON is strict (RFC 8259; no bare ``NaN``/``Infinity`` tokens): non-finite floats are written as
+``null``, NumPy scalars and arrays as numbers and lists, and any other object as its ``str``.
+
 Figures are ``matplotlib.figure.Figure`` objects on an Agg canvas (``new_figure``): no pyplot, no
 display, and the user's matplotlib backend is left alone.
 """
@@ -20,9 +23,11 @@ from __future__ import annotations
 
 import io
 import json
+import math
 import os
 from collections.abc import Mapping, Sequence
 
+import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
@@ -77,8 +82,27 @@ def provenance(sources=None, labels: Sequence[str] | None = None,
     return doc
 
 
-def provenance_json(doc: Mapping) -> str:
-    return json.dumps(doc, sort_keys=True, default=str)
+def jsonable(value):
+    """``value`` as plain JSON data: non-finite floats -> None, NumPy scalars/arrays -> Python
+    numbers/lists, tuples -> lists, mapping keys -> str, anything else -> ``str(value)``."""
+    if isinstance(value, Mapping):
+        return {str(k): jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [jsonable(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return jsonable(value.tolist())
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if value is None or isinstance(value, (bool, int, str)):
+        return value
+    return str(value)
+
+
+def provenance_json(doc: Mapping, indent: int | None = None) -> str:
+    """The provenance document as strict JSON text (see the module docstring)."""
+    return json.dumps(jsonable(doc), sort_keys=True, indent=indent, allow_nan=False)
 
 
 def write_bytes(path: str | os.PathLike, data: bytes) -> None:
@@ -94,7 +118,7 @@ def sidecar_path(path: str | os.PathLike) -> str:
 def write_sidecar(path: str | os.PathLike, doc: Mapping) -> str:
     """Write the provenance sidecar of ``path`` atomically; return its path."""
     side = sidecar_path(path)
-    write_bytes(side, json.dumps(doc, sort_keys=True, indent=2, default=str).encode())
+    write_bytes(side, provenance_json(doc, indent=2).encode())
     return side
 
 
