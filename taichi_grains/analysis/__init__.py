@@ -8,7 +8,10 @@ The paper's observables (Yue, Yan & Huang, sections 3-4; PHYSICS.md §7):
   |centre - f_d/n| <= 1 Hz;
 * ``compartment_com_height``: local c.m. heights in N_c = 50 strips (Figs. 1, 5);
 * ``granular_temperature`` / ``rescaled_temperature``: T_j and T~ = T_bar / v0^2 (Fig. 6);
-* ``steady_state_slice``: skip the transient, max(0.5 s, 35 cycles) by default.
+* ``steady_state_slice``: skip the transient, max(0.5 s, 35 cycles) by default;
+* ``detect_kinks`` / ``detect_kinks_of``: kinks of the f_d/n phase between compartments and the
+  kink wave fronts they form (count, positions, lifetimes, speeds; docs/kinks.md), with
+  ``region_labels`` for the collision cycle of each compartment (regions I, II of Fig. 1).
 """
 
 from .centre_of_mass import com_height, com_height_of
@@ -24,6 +27,7 @@ from .compartments import (
     rescaled_temperature,
     rescaled_temperature_of,
 )
+from .kinks import Front, KinkResult, detect_kinks, detect_kinks_of, region_labels
 from .periodicity import (
     PeakTest,
     PeriodResult,
@@ -37,7 +41,9 @@ from .steady import default_transient, steady_state_of, steady_state_slice, stea
 
 __all__ = [
     "N_COMPARTMENTS",
+    "Front",
     "GaussianPeak",
+    "KinkResult",
     "PeakTest",
     "PeriodResult",
     "classify_period",
@@ -51,6 +57,8 @@ __all__ = [
     "compartment_counts",
     "compartment_index",
     "default_transient",
+    "detect_kinks",
+    "detect_kinks_of",
     "fit_gaussian_peak",
     "gaussian",
     "granular_temperature",
@@ -58,6 +66,7 @@ __all__ = [
     "mean_temperature",
     "power_spectrum",
     "rescaled_temperature",
+    "region_labels",
     "rescaled_temperature_of",
     "steady_state_of",
     "steady_state_slice",
