@@ -1,8 +1,14 @@
 """Engine speed on the paper scene (N = 700, f = 70 Hz, Gamma = 30), dry and wet.
 
 Prints, per law: microseconds per step on one core, wall seconds per simulated second, and the
-cost of a whole 7 s paper run at the default dt; then the ``simulate_many`` throughput of
-B systems on 1 and on 2 threads (separate processes: Taichi fixes the thread count at init).
+cost of a whole 7 s paper run at the default dt; the cost of the rough-sphere (spin) kernel
+against the smooth one; then the ``simulate_many`` throughput of B systems on 1 and on 2
+threads (separate processes: Taichi fixes the thread count at init).
+
+Rough path: the rough kernel with mu = 0 computes exactly the smooth trajectory (tested bit for
+bit), so timing both on the same warmed state, in alternating launches, isolates what the spin
+and friction code costs per step; the rough kernel with mu = 0.5, beta0 = 0.35 is then timed on
+a state of its own dynamics (per step and per pair impact).
 
 Method: a state is warmed up for 0.3 s (the layer is fluidised), the kernel is compiled by one
 launch, then ``repeats`` launches of ``frames`` frames each are timed with a wall clock; the
@@ -51,7 +57,7 @@ def time_engine(configs, states, frames: int, repeats: int):
     c = configs[0]
     eng = BatchEngine(len(configs), c.n_particles, diameter=c.diameter, width=c.width,
                       height=c.height, periodic_z=False, precision=c.precision,
-                      chunk_frames=frames)
+                      chunk_frames=frames, rough=c.rough)
     systems = []
     for cfg, (p, v) in zip(configs, states):
         s = driver._system_parameters(cfg, p, v)
@@ -92,6 +98,55 @@ def single(args):
             "paper_run_7s_wall_s": us * 1e-6 * 7.0 / c.time_step,
             "first_launch_s": first,
         })
+    return rows
+
+
+def rough_cost(args):
+    """Per law: us/step of the smooth kernel and of the rough kernel at mu = 0 on the same
+    warmed state (alternating launches, median of the per-pair ratios), and of mu = 0.5."""
+    import taichi_grains as tg
+    from taichi_grains import driver
+    from taichi_grains.engine import BatchEngine
+
+    tg.init(threads=1)
+    rows = []
+    for law in ("dry", "wet"):
+        smooth = paper_config(law)
+        variants = {"smooth": smooth,
+                    "rough mu=0": smooth.replace(friction=tg.CoulombFriction(0.0, 0.35)),
+                    "rough mu=0.5": smooth.replace(friction=tg.CoulombFriction(0.5, 0.35))}
+        shared = warmed_state(smooth, args.warm)
+        own = warmed_state(variants["rough mu=0.5"], args.warm)
+        engines = {}
+        for name, c in variants.items():
+            eng = BatchEngine(1, c.n_particles, diameter=c.diameter, width=c.width,
+                              height=c.height, periodic_z=False, precision=c.precision,
+                              chunk_frames=args.frames, rough=c.rough)
+            p, v = own if name == "rough mu=0.5" else shared
+            system = driver._system_parameters(c, p, v)
+            system["frames"] = args.frames * (2 * args.repeats + 1)
+            eng.load([system])
+            eng.advance(args.frames)  # compile and first launch
+            engines[name] = eng
+        walls = {name: [] for name in engines}
+        before = {name: eng.counter_values()[0]["pair_collisions"]
+                  for name, eng in engines.items()}
+        for _ in range(2 * args.repeats):
+            for name, eng in engines.items():
+                t0 = time.perf_counter()
+                eng.advance(args.frames)
+                walls[name].append(time.perf_counter() - t0)
+        steps = args.frames * smooth.steps_per_frame
+        row = {"law": law}
+        for name, eng in engines.items():
+            impacts = eng.counter_values()[0]["pair_collisions"] - before[name]
+            row[name] = {"us_per_step": statistics.median(walls[name]) / steps * 1e6,
+                         "impacts_per_step": impacts / (steps * len(walls[name]))}
+            eng.free()
+        ratios = [r / s for r, s in zip(walls["rough mu=0"], walls["smooth"])]
+        row["same_state_ratio"] = statistics.median(ratios)
+        row["same_state_ratios"] = ratios
+        rows.append(row)
     return rows
 
 
@@ -168,6 +223,16 @@ def main():
               f" {r['us_per_step_min']:6.2f}-{r['us_per_step_max']:<6.2f}"
               f" {r['wall_s_per_sim_s']:13.2f} {r['paper_run_7s_wall_s']:12.1f}"
               f" {r['first_launch_s']:16.2f}")
+    print("\nrough spheres (spin kernel), one core, median of"
+          f" {2 * args.repeats} alternating launches of {args.frames} frames:")
+    for r in rough_cost(args):
+        s, z, m = r["smooth"], r["rough mu=0"], r["rough mu=0.5"]
+        print(f"  {r['law']:4} smooth {s['us_per_step']:6.2f} us/step, rough mu=0 on the same"
+              f" state {z['us_per_step']:6.2f} ({r['same_state_ratio']:.2f}x, launches"
+              f" {min(r['same_state_ratios']):.2f}-{max(r['same_state_ratios']):.2f});"
+              f" rough mu=0.5 on its own state {m['us_per_step']:6.2f} us/step with"
+              f" {m['impacts_per_step']:.1f} pair impacts per step (smooth:"
+              f" {s['impacts_per_step']:.1f})")
     if not args.no_full_run:
         duration = 1.0 if args.quick else 7.0
         repeats = args.full_repeats or (1 if args.quick else 3)

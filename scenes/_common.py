@@ -50,6 +50,9 @@ QUICK_TRANSIENT = 0.2
 
 DEFAULT_OUT_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
                                "renders")
+QUICK_OUT_DIR = os.path.join(DEFAULT_OUT_DIR, "quick")
+"""--quick writes here (ignored by git) unless --out-dir is given: a smoke test never replaces
+the committed full-length figures."""
 
 
 def parser(description: str, default_seeds=(1,)) -> argparse.ArgumentParser:
@@ -59,7 +62,9 @@ def parser(description: str, default_seeds=(1,)) -> argparse.ArgumentParser:
     p.add_argument("--quick", action="store_true",
                    help=f"short smoke-test version ({QUICK_DURATION:g} s simulated, transient"
                         f" {QUICK_TRANSIENT:g} s) instead of the paper's 7 s")
-    p.add_argument("--out-dir", default=DEFAULT_OUT_DIR, help="where the outputs go")
+    p.add_argument("--out-dir", default=None,
+                   help=f"where the outputs go (default: {os.path.relpath(DEFAULT_OUT_DIR)},"
+                        f" or {os.path.relpath(QUICK_OUT_DIR)} with --quick)")
     p.add_argument("--seeds", type=int, nargs="+", default=list(default_seeds),
                    help="placement seeds (several are batched in one simulate/stream call)")
     p.add_argument("--duration", type=float, default=None,
@@ -71,6 +76,8 @@ def parser(description: str, default_seeds=(1,)) -> argparse.ArgumentParser:
 
 def parse(p: argparse.ArgumentParser, argv=None) -> argparse.Namespace:
     args = p.parse_args(argv)
+    if args.out_dir is None:
+        args.out_dir = QUICK_OUT_DIR if args.quick else DEFAULT_OUT_DIR
     if args.duration is None:
         args.duration = QUICK_DURATION if args.quick else PAPER["duration"]
     args.transient = (QUICK_TRANSIENT if args.quick

@@ -33,10 +33,18 @@ __all__ = [
 ]
 
 
+_SUBMODULES = ("analysis", "render", "reference", "progress")
+
+
 def __getattr__(name):
     # The driver pulls in Taichi; load it only when a user asks for it.
     if name in ("init", "simulate", "simulate_many", "stream"):
         from . import driver
 
         return getattr(driver, name)
+    # tg.analysis, tg.render, tg.reference: imported on first use (none of them imports Taichi).
+    if name in _SUBMODULES:
+        import importlib
+
+        return importlib.import_module(f".{name}", __name__)
     raise AttributeError(f"module 'taichi_grains' has no attribute {name!r}")

@@ -49,6 +49,8 @@ def _simulate_parser(sub):
     p.add_argument("--placement", choices=["random", "lattice"], default="random")
     p.add_argument("--seed", type=int, default=d.seed)
     p.add_argument("--arch", default="cpu", help="Taichi backend (cpu, cuda, ...)")
+    p.add_argument("--threads", type=int, default=None,
+                   help="CPU threads (default: all cores; one system runs on one thread)")
     p.add_argument("--out", required=True, help="output .npz path")
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     return p
@@ -85,19 +87,30 @@ def _config_from_args(a) -> SimulationConfig:
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m taichi_grains",
-                                     description="Vibrated dry and wet granular layers.")
-    sub = parser.add_subparsers(dest="command", required=True)
-    _simulate_parser(sub)
-    args = parser.parse_args(argv)
+    """Run the command line; a ConfigError anywhere prints its one-line message and exits 2."""
     try:
-        config = _config_from_args(args)
+        return _main(argv)
     except ConfigError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
+
+
+def _main(argv=None) -> int:
+    from . import __version__
+
+    parser = argparse.ArgumentParser(prog="python -m taichi_grains",
+                                     description="Vibrated dry and wet granular layers.")
+    parser.add_argument("--version", action="version", version=f"taichi_grains {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True)
+    _simulate_parser(sub)
+    args = parser.parse_args(argv)
+    config = _config_from_args(args)
     from . import driver
 
-    driver.init(arch=args.arch)
+    try:
+        driver.init(arch=args.arch, threads=args.threads)
+    except ValueError as err:  # a bad --threads or --arch: the init message names the fix
+        raise ConfigError(str(err)) from None
     start = time.perf_counter()
     try:
         traj = driver.simulate(config, progress=not args.no_progress)

@@ -18,7 +18,10 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import numbers
 from dataclasses import dataclass, field
+
+import numpy as np
 
 from .errors import ConfigError
 from .laws import (
@@ -59,11 +62,25 @@ def _fail(name: str, value, unit: str, rule: str, fix: str):
 
 
 def _is_real(value) -> bool:
-    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+    # numbers.Real admits NumPy scalars (np.float64, np.int64, ...); bools are refused.
+    return (isinstance(value, numbers.Real) and not isinstance(value, (bool, np.bool_))
+            and math.isfinite(value))
 
 
 def _is_int(value) -> bool:
-    return isinstance(value, int) and not isinstance(value, bool)
+    return isinstance(value, numbers.Integral) and not isinstance(value, (bool, np.bool_))
+
+
+def _plain(value):
+    """A NumPy scalar as the Python number it stands for (so configs compare, hash and go to
+    JSON like any other); other values unchanged."""
+    if isinstance(value, (bool, np.bool_)):
+        return value
+    if isinstance(value, numbers.Integral):
+        return int(value)
+    if isinstance(value, numbers.Real):
+        return float(value)
+    return value
 
 
 @dataclass(frozen=True)
@@ -167,6 +184,11 @@ class SimulationConfig:
     seed: int = 1
 
     def __post_init__(self):
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            # Integral fields stay int; real fields given as ints become floats only if NumPy.
+            if isinstance(value, np.generic):
+                object.__setattr__(self, f.name, _plain(value))
         self._validate()
 
     # ---------------------------------------------------------------- validation

@@ -10,7 +10,6 @@ fly instead of keeping whole trajectories.
 
 from __future__ import annotations
 
-import sys
 import threading
 import time as _time
 from collections import OrderedDict
@@ -23,6 +22,7 @@ from . import __version__
 from .config import DEFAULT_STEP_FRACTION, SimulationConfig
 from .errors import ConfigError, SimulationError
 from .placement import InitialState, initial_spin, initial_state
+from .progress import progress_bar
 from .trajectory import Trajectory
 
 # Frame buffers of one launch stay below this size [bytes].
@@ -126,33 +126,6 @@ def _system_parameters(c: SimulationConfig, pos, vel, spin=None) -> dict:
     }
 
 
-class _Progress:
-    """A one-line text progress bar on stderr (no dependency)."""
-
-    def __init__(self, total_frames: int, enabled: bool):
-        self.total = max(total_frames, 1)
-        self.enabled = enabled
-        self.start = _time.perf_counter()
-        self.last = 0.0
-
-    def update(self, done_frames: int, final: bool = False):
-        if not self.enabled:
-            return
-        now = _time.perf_counter()
-        if not final and now - self.last < 0.5:
-            return
-        self.last = now
-        frac = min(done_frames / self.total, 1.0)
-        elapsed = now - self.start
-        eta = elapsed * (1 - frac) / frac if frac > 0 else float("nan")
-        bar = "#" * int(30 * frac) + "." * (30 - int(30 * frac))
-        sys.stderr.write(f"\r[{bar}] {100 * frac:5.1f}%  {elapsed:6.1f} s elapsed,"
-                         f" {eta:6.1f} s left ")
-        if final:
-            sys.stderr.write("\n")
-        sys.stderr.flush()
-
-
 def _status_error(c: SimulationConfig, code: int, particle: int, value: float, t: float) -> str:
     from .engine import STATUS_MESSAGES
     from .engine.batch import STATUS_ESCAPED, STATUS_TOO_FAST
@@ -199,18 +172,19 @@ def stream(configs: Sequence[SimulationConfig], on_chunk: Callable, *,
                           f" {len(configs)}: give one (or None) per config.")
     backend_info = _ensure_init()
 
-    if progress is None:
-        progress = sys.stderr.isatty()
     groups: dict = {}
     for k, c in enumerate(configs):
         groups.setdefault(_geometry_key(c), []).append(k)
     infos: list[dict] = [{} for _ in configs]
-    bar = _Progress(sum(c.n_frames for c in configs), bool(progress))
+    # Every initial state is placed (and so checked) before anything runs.
+    all_states = [(*initial_state(c, s), initial_spin(c, s)) for c, s in zip(configs,
+                                                                            initial_states)]
+    bar = progress_bar(sum(c.n_frames for c in configs), progress, unit="frame",
+                       desc="simulate")
     frames_total = 0
     for key, members in groups.items():
         members_cfg = [configs[k] for k in members]
-        states = [(*initial_state(configs[k], initial_states[k]),
-                   initial_spin(configs[k], initial_states[k])) for k in members]
+        states = [all_states[k] for k in members]
         n_max = max(c.n_particles for c in members_cfg)
         item = np.dtype(record_dtype).itemsize
         per_frame = len(members) * n_max * 4 * item
@@ -252,7 +226,7 @@ def stream(configs: Sequence[SimulationConfig], on_chunk: Callable, *,
                                      *extra)
                             next_frame[local] += m
                             frames_total += m
-                bar.update(frames_total)
+                bar.update_to(frames_total)
             run_time = _time.perf_counter() - t_run
             codes, particles, values, steps = engine.status_info()
             counters = engine.counter_values()
@@ -279,7 +253,8 @@ def stream(configs: Sequence[SimulationConfig], on_chunk: Callable, *,
                                                 float(values[local]),
                                                 int(steps[local]) * c.time_step)
             infos[k] = info
-    bar.update(frames_total, final=True)
+    bar.update_to(frames_total)
+    bar.close()
     return infos
 
 

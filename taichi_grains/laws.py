@@ -18,6 +18,7 @@ body (a particle, or the moving wall).
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass
 
 import numpy as np
@@ -32,9 +33,21 @@ KIND_WET = 2
 STOKES_CONVENTIONS = ("paper", "two_body")
 
 
+def _plain_fields(law) -> None:
+    """Turn NumPy scalars given for a law's fields into Python floats (frozen dataclass)."""
+    import dataclasses
+
+    for f in dataclasses.fields(law):
+        value = getattr(law, f.name)
+        if isinstance(value, np.generic) and isinstance(value, numbers.Real) and not isinstance(
+                value, np.bool_):
+            object.__setattr__(law, f.name, float(value))
+
+
 def _check_finite(law: str, name: str, value: float, *, lo: float, lo_open: bool, hi=None,
                   unit: str = "", fix: str = "") -> None:
-    ok = isinstance(value, (int, float)) and math.isfinite(value)
+    ok = (isinstance(value, numbers.Real) and not isinstance(value, (bool, np.bool_))
+          and math.isfinite(value))
     if ok:
         ok = value > lo if lo_open else value >= lo
     if ok and hi is not None:
@@ -60,6 +73,7 @@ class ConstantRestitution:
     e: float = 1.0
 
     def __post_init__(self):
+        _plain_fields(self)
         _check_finite("ConstantRestitution", "e", self.e, lo=0.0, lo_open=False, hi=1.0,
                       fix="Use 1 for elastic and 0 for perfectly plastic impacts.")
 
@@ -88,6 +102,7 @@ class DryRestitution:
     kappa: float = 0.1
 
     def __post_init__(self):
+        _plain_fields(self)
         _check_finite("DryRestitution", "kappa", self.kappa, lo=0.0, lo_open=False,
                       unit="(s/m)^(1/5)", fix="The paper uses kappa = 0.1.")
 
@@ -130,6 +145,7 @@ class WetRestitution:
     stokes_convention: str = "paper"
 
     def __post_init__(self):
+        _plain_fields(self)
         _check_finite("WetRestitution", "st_c", self.st_c, lo=0.0, lo_open=False,
                       fix="The paper uses St_c = 40 (glass beads) and scans 15 to 90.")
         _check_finite("WetRestitution", "e_inf", self.e_inf, lo=0.0, lo_open=False, hi=1.0,
@@ -201,6 +217,7 @@ class CoulombFriction:
     beta0: float = 0.35
 
     def __post_init__(self):
+        _plain_fields(self)
         _check_finite("CoulombFriction", "mu", self.mu, lo=0.0, lo_open=False,
                       fix="Use 0 for smooth spheres; glass on glass is about 0.1 to 0.5.")
         _check_finite("CoulombFriction", "beta0", self.beta0, lo=-1.0, lo_open=False, hi=1.0,

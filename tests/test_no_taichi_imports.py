@@ -40,6 +40,10 @@ SCRIPT = textwrap.dedent("""
     traj = taichi_grains.Trajectory(np.arange(n) * config.frame_interval,
                                     np.zeros((n, 3, 2)), np.zeros((n, 3, 2)), np.zeros(n), config)
     taichi_grains.analysis.com_height_of(traj)
+    # The subpackages are reachable as attributes, lazily, without Taichi.
+    import taichi_grains as tg
+    assert tg.analysis.detect_kinks and tg.render.render_kink_map
+    assert tg.reference.cooling_spin_ratio
     taichi_grains.analysis.rescaled_temperature_of(traj)
     assert "taichi" not in sys.modules
     print("ok", len(names))

@@ -1,0 +1,53 @@
+"""What a user meets first: NumPy numbers in configs, the command line's errors and version."""
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import taichi_grains as tg
+from taichi_grains.errors import ConfigError
+
+
+def test_numpy_numbers_are_accepted_and_stored_as_python_numbers():
+    c = tg.SimulationConfig(n_particles=np.int64(10), gamma=np.float32(20.0), seed=np.int32(3),
+                            restitution=tg.DryRestitution(np.float64(0.2)),
+                            friction=tg.CoulombFriction(np.float64(0.3), np.float32(0.25)))
+    assert type(c.n_particles) is int and type(c.gamma) is float and type(c.seed) is int
+    assert type(c.restitution.kappa) is float and type(c.friction.mu) is float
+    assert c == tg.SimulationConfig.from_json(c.to_json())
+    assert c == c.replace(n_particles=10)
+
+
+def test_bools_and_non_integers_are_still_refused():
+    with pytest.raises(ConfigError, match=r"n_particles = True is invalid"):
+        tg.SimulationConfig(n_particles=True)
+    with pytest.raises(ConfigError, match=r"n_particles = 10.5 is invalid"):
+        tg.SimulationConfig(n_particles=np.float64(10.5))
+    with pytest.raises(ConfigError, match=r"DryRestitution.kappa = nan"):
+        tg.DryRestitution(np.float64("nan"))
+
+
+def run_cli(*args):
+    return subprocess.run([sys.executable, "-m", "taichi_grains", *args], capture_output=True,
+                          text=True, timeout=120)
+
+
+def test_cli_config_errors_print_one_line_and_exit_2(tmp_path):
+    out = str(tmp_path / "run.npz")
+    for args, message in (
+            (("--n-particles", "5000"), "n_particles = 5000 is invalid for placement='random'"),
+            (("--beta0", "0.5"), "--beta0 = 0.5 needs --mu"),
+            (("--mu", "-1"), "CoulombFriction.mu = -1.0 is invalid"),
+            (("--threads", "0"), "threads must be None or an integer >= 1")):
+        result = run_cli("simulate", "--duration", "0.01", "--out", out, "--no-progress", *args)
+        assert result.returncode == 2, result.stderr
+        assert "Traceback" not in result.stderr
+        lines = [ln for ln in result.stderr.splitlines() if ln.startswith("error:")]
+        assert len(lines) == 1 and message in lines[0], result.stderr
+
+
+def test_cli_version():
+    result = run_cli("--version")
+    assert result.returncode == 0 and result.stdout.strip() == f"taichi_grains {tg.__version__}"
