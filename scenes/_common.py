@@ -191,6 +191,21 @@ class Reduced:
         return {"mean": float(np.nanmean(t)), "std": float(np.nanstd(t))}
 
 
+def kinks_of(r: Reduced, transient: float):
+    """``analysis.detect_kinks`` at f_d/3 on the steady compartment heights of a run, or None
+    when the run is too short for one analysis window (docs/kinks.md)."""
+    from taichi_grains.analysis import detect_kinks
+
+    c = r.config
+    s = r.steady(transient)
+    try:
+        return detect_kinks(r.heights[s].astype(np.float64), r.time[s], c.frequency, c.width,
+                            period=3)
+    except tg.ConfigError as err:
+        print(f"kinks: not analysed ({err})", flush=True)
+        return None
+
+
 def run_reduced(configs, *, heights: bool = True, temperature: bool = True,
                 keep=None, progress: bool = False) -> list[Reduced]:
     """``tg.stream`` the configs and reduce every chunk on the fly.

@@ -64,8 +64,12 @@ def main(argv=None):
                                  container_z=r.container_z[frame:frame + 1], config=r.config,
                                  metadata={"frame": frame, "stream_info": r.info})
                    for r in (dry, wet)]
+        # Regions I, II, ...: the collision cycle of each part of the layer (the phase of its
+        # f_d/3 component, analysis.detect_kinks), as the paper's caption labels them.
+        kinks = [C.kinks_of(r, args.transient) for r in (dry, wet)]
         render_snapshots_stack(
-            sources, 0, path, labels=["dry", "wet"],
+            sources, 0, path, labels=["dry", "wet"], kinks=kinks,
+            kink_time=frame * c.frame_interval,
             title=(f"Fig. 1: N = {c.n_particles}, f = {c.frequency:g} Hz, Γ = {c.gamma:g},"
                    f" seed {seed}; gray crosses: compartment c.m. (N_c = 50)"))
     C.report_written([path])

@@ -42,14 +42,19 @@ def main(argv=None):
         zoom = None
         if args.zoom_start is not None:
             zoom = (args.zoom_start, args.zoom_start + args.zoom_cycles / c.frequency)
+        kinks = [C.kinks_of(r, args.transient) for r in (wet, dry)]
+        for name, k in zip(("wet", "dry"), kinks):
+            if k is not None:
+                print(f"kinks, {name}: {k.summary()}", flush=True)
         path = os.path.join(args.out_dir, "fig5_time_space.png")
         render_time_space(
             heights, [wet.time[:wet.frames], dry.time[:dry.frames]], path,
             labels=("wet (St_c = 40, e_inf = 0.91)", "dry (κ = 0.1)"), zoom=zoom,
             drive_frequency=c.frequency, zoom_cycles=args.zoom_cycles, width=c.width,
-            sources=configs,
+            sources=configs, kinks=kinks,
             title=(f"Fig. 5: N = {c.n_particles}, f = {c.frequency:g} Hz, Γ = {c.gamma:g},"
-                   f" seed {seed}, N_c = 50, {args.frame} frame"))
+                   f" seed {seed}, N_c = 50, {args.frame} frame; lines: kink fronts"
+                   " (solid traveling, dashed standing)"))
     C.report_written([path])
 
 

@@ -8,6 +8,9 @@ analysis and the figures need is kept:
 * the c.m. height z_cm(t) per frame, lab frame [m] (float64);
 * the rescaled temperature T~(t) = T_bar / v0^2 per frame [-] (PHYSICS.md §7; NaN for Gamma = 0);
 * optionally the compartment c.m. heights z_j(t), every ``height_stride``-th frame [m];
+* the kink wave fronts of the steady state (``analysis.detect_kinks`` at f_d/3 on the
+  compartment heights of every ``KINK_STRIDE``-th frame, docs/kinks.md): mean kink count,
+  fraction of windows with a kink, tracked fronts, traveling fronts and their mean speed;
 * the ``classify_period`` outcome of z_cm in the steady state (period, passing n, and the fitted
   centre, sigma, height and SNR of the f_d reference and of every f_d/n peak);
 * the steady-state mean and standard deviation of T~.
@@ -197,8 +200,36 @@ def _nan_fit() -> dict:
     return {"centre": math.nan, "sigma": math.nan, "height": math.nan, "snr": math.nan}
 
 
+# Compartment heights for the kink columns: every 2nd frame (1750 Hz at 70 Hz, 25 samples per
+# f_d/3 cycle), enough for the f_d/3 lock-in.
+KINK_STRIDE = 2
+
+
+def _kink_columns(config: SimulationConfig, heights, height_frames, start: int) -> dict:
+    """Kink columns of one point (NaN where the run failed or is too short to analyse)."""
+    from .analysis import detect_kinks
+
+    cols = {"kink_has_period": False, "kink_mean_count": math.nan,
+            "kink_fraction": math.nan, "kink_fronts": 0, "kink_traveling": 0,
+            "kink_speed": math.nan}
+    if heights is None:
+        return cols
+    keep = (height_frames >= start) & np.all(np.isfinite(heights), axis=1)
+    if keep.sum() < 2:
+        return cols
+    try:
+        k = detect_kinks(heights[keep], height_frames[keep] * config.frame_interval,
+                         config.frequency, config.width, period=3)
+    except ConfigError:  # e.g. a steady state shorter than one analysis window
+        return cols
+    cols.update(kink_has_period=bool(k.has_period), kink_mean_count=float(k.mean_count),
+                kink_fraction=float(k.fraction_with_kinks), kink_fronts=int(k.n_fronts),
+                kink_traveling=len(k.traveling_fronts), kink_speed=float(k.front_speed))
+    return cols
+
+
 def _reduce_point(config: SimulationConfig, info: dict, zcm, tt, heights, height_frames,
-                  transient, criterion: dict) -> dict:
+                  transient, criterion: dict, kink_heights=None, kink_frames=None) -> dict:
     """Classify one finished system and pack its record (row values + series)."""
     from .analysis import classify_signal, steady_state_start
 
@@ -238,6 +269,8 @@ def _reduce_point(config: SimulationConfig, info: dict, zcm, tt, heights, height
             row[f"{tag}_{name}"] = float(value)
         if n >= 2:
             row[f"{tag}_passed"] = passed[n]
+    row.update(_kink_columns(config, kink_heights, kink_frames, start)
+               if info["status"] == 0 else _kink_columns(config, None, None, start))
     series = {"zcm": zcm, "T_rescaled": tt, "frame_interval": np.array(config.frame_interval)}
     if heights is not None:
         series["compartment_height"] = heights
@@ -266,6 +299,8 @@ def run_batch(configs: Sequence, transient: float | None = None,
     h_frames = [np.arange(0, c.n_frames, stride) if stride else None for c in configs]
     heights = [np.full((len(f), n_compartments), np.nan, np.float32) if stride else None
                for f in h_frames]
+    k_frames = [np.arange(0, c.n_frames, KINK_STRIDE) for c in configs]
+    k_heights = [np.full((len(f), n_compartments), np.nan, np.float32) for f in k_frames]
 
     def reduce(k, first, pos, vel):
         c = configs[k]
@@ -274,13 +309,13 @@ def run_batch(configs: Sequence, transient: float | None = None,
         if c.peak_velocity > 0:
             tt[k][first:first + m] = rescaled_temperature(vel, pos[:, :, 0], c.width,
                                                           c.peak_velocity, n_compartments)
-        if stride:
-            local = np.arange(first, first + m)
-            keep = local % stride == 0
-            if np.any(keep):
-                rows = local[keep] // stride
-                heights[k][rows] = compartment_com_height(pos[keep], c.width,
-                                                          n_compartments=n_compartments)
+        local = np.arange(first, first + m)
+        for every, store in ((stride, heights[k]), (KINK_STRIDE, k_heights[k])):
+            if every and store is not None:
+                keep = local % every == 0
+                if np.any(keep):
+                    store[local[keep] // every] = compartment_com_height(
+                        pos[keep], c.width, n_compartments=n_compartments)
 
     t0 = _time.perf_counter()
     infos = stream(configs, reduce, progress=False)
@@ -288,7 +323,7 @@ def run_batch(configs: Sequence, transient: float | None = None,
     records = []
     for k, c in enumerate(configs):
         rec = _reduce_point(c, infos[k], zcm[k], tt[k], heights[k], h_frames[k], transient,
-                            criterion)
+                            criterion, k_heights[k], k_frames[k])
         rec["row"]["wall_seconds"] = wall
         records.append(rec)
     return records

@@ -435,3 +435,27 @@ def test_region_labels_ignore_a_one_compartment_flicker():
     texts = rd.draw_region_labels(ax, k, 0.5)
     found = sorted((t.get_text(), round(t.get_position()[0], 1)) for t in texts)
     assert found == [("I", 48.0), ("II", 128.0)]
+
+
+def test_time_space_plot_and_snapshot_carry_the_fronts_and_region_labels(tmp_path):
+    """Fig. 5 draws the tracked fronts on the compartment-height panels, Fig. 1 labels the
+    regions I and II; without kinks the same figures carry neither."""
+    from matplotlib.testing.compare import compare_images
+
+    z, t = layer(2.0, half_and_half)
+    k = an.detect_kinks(z, t, F_D, WIDTH, period=3)
+    assert k.n_fronts == 2
+    plain = rd.render_time_space([z], t, tmp_path / "plain.png", labels=["wet"], width=WIDTH,
+                                 drive_frequency=F_D)
+    marked = rd.render_time_space([z], t, tmp_path / "marked.png", labels=["wet"],
+                                  width=WIDTH, drive_frequency=F_D, kinks=[k])
+    assert compare_images(plain, marked, tol=0.1) is not None  # the fronts changed pixels
+    with pytest.raises(ValueError, match="kinks need width"):
+        rd.render_time_space([z], t, tmp_path / "x.png", labels=["wet"], kinks=[k])
+    pos = np.column_stack([np.linspace(0, WIDTH, 40, endpoint=False), np.full(40, 1e-3)])
+    cfg = tg.SimulationConfig(n_particles=40)
+    args = dict(container_z=[0.0], config=cfg, labels=["wet"])
+    a = rd.render_snapshots_stack([pos], 0, tmp_path / "a.png", **args)
+    b = rd.render_snapshots_stack([pos], 0, tmp_path / "b.png", kinks=[k], kink_time=1.0,
+                                  **args)
+    assert compare_images(a, b, tol=0.1) is not None  # the labels I, II changed pixels

@@ -86,6 +86,13 @@ def test_table_series_and_files(reference):
         assert r["T_mean"] == pytest.approx(np.nanmean(s["T_rescaled"][r["steady_start"]:]),
                                             rel=1e-12)
         assert s["compartment_height"].shape == (len(range(0, c.n_frames, 25)), 50)
+        # Kink columns (analysis.detect_kinks on the steady state): a short hot gas has no
+        # f_d/3 component, so no kinks may be reported.
+        for key in ("kink_has_period", "kink_mean_count", "kink_fraction", "kink_fronts",
+                    "kink_traveling", "kink_speed"):
+            assert key in r
+        if not r["kink_has_period"]:
+            assert r["kink_fronts"] == 0 and not r["kink_mean_count"] > 0
     # Both tables embed the base config; the CSV has one line per point.
     stem = result.path
     with np.load(stem + ".npz") as data:

@@ -96,12 +96,16 @@ def render_snapshots_stack(sources: Sequence, frame: int, path: str | os.PathLik
                            diameter: float | None = None, units: str = "mm",
                            n_compartments: int | None = N_COMPARTMENTS,
                            particle_color=PARTICLE_COLOR, title: str | None = None,
-                           figsize: tuple[float, float] | None = None, dpi: float = 150) -> str:
+                           figsize: tuple[float, float] | None = None, dpi: float = 150,
+                           kinks: Sequence | None = None, kink_time: float | None = None) -> str:
     """Panels of several runs at one frame, stacked top to bottom (Fig. 1: dry above wet).
 
     ``sources`` are Trajectories or position arrays ((N, 2) or (F, N, 2) [m]); for arrays give
     ``container_z`` (one entry per source) and the geometry through ``config`` or
-    ``width``/``height``/``diameter`` [m]. ``labels`` head each panel. Returns ``path``.
+    ``width``/``height``/``diameter`` [m]. ``labels`` head each panel. ``kinks`` (one
+    ``analysis.KinkResult`` or None per panel) labels the regions of different collision cycle
+    I, II, ... at ``kink_time`` [s] above that panel, as the paper's Fig. 1 caption does
+    (``render.draw_region_labels``). Returns ``path``.
     """
     sources = list(sources)
     if not sources:
@@ -125,6 +129,12 @@ def render_snapshots_stack(sources: Sequence, frame: int, path: str | os.PathLik
                       scene.diameter, amplitude=scene.amplitude, units=units,
                       n_compartments=n_compartments, particle_color=particle_color,
                       label=_panel_title(scene, k, label))
+    if kinks is not None:
+        from .kinks import draw_region_labels
+
+        for ax, result in zip(axes, kinks, strict=True):
+            if result is not None and result.has_period:
+                draw_region_labels(ax, result, kink_time, units=units, y=0.86)
     for ax in axes[:-1]:
         ax.set_xlabel("")
     if title:

@@ -34,7 +34,7 @@ def render_time_space(heights: Sequence[np.ndarray], time, path: str | os.PathLi
                       width: float | None = None, vmin: float | None = None,
                       vmax: float | None = None, cmap: str = "viridis", sources=None,
                       title: str | None = None, figsize: tuple[float, float] | None = None,
-                      dpi: float = 150) -> str:
+                      dpi: float = 150, kinks: Sequence | None = None) -> str:
     """Time-space plots of compartment c.m. heights, full run and zoom, shared colours.
 
     Parameters
@@ -54,6 +54,9 @@ def render_time_space(heights: Sequence[np.ndarray], time, path: str | os.PathLi
         Colour limits [m]; default the 0.5 and 99.5 percentiles of all the heights.
     sources : Trajectories or SimulationConfigs, optional
         Recorded as provenance.
+    kinks : sequence of ``analysis.KinkResult`` (or None), optional
+        One per run: its tracked kink fronts are drawn on both panels of that run (solid:
+        traveling, dashed: standing; ``render.draw_fronts``). Needs ``width``.
     """
     heights = [np.asarray(h, dtype=np.float64) for h in heights]
     if not heights:
@@ -101,6 +104,15 @@ def render_time_space(heights: Sequence[np.ndarray], time, path: str | os.PathLi
             zoomed.imshow(data[:, inside], origin="lower", aspect="auto",
                           extent=_extent(t[inside], h.shape[1], width, scale), norm=norm,
                           cmap=cmap, interpolation="nearest")
+        if kinks is not None and kinks[col] is not None:
+            if width is None:
+                raise ValueError("kinks need width= (the fronts are drawn at x [mm]).")
+            from .kinks import draw_fronts
+
+            for ax, (lo, hi) in ((full, (t[0], t[-1])), (zoomed, (t0, t1))):
+                draw_fronts(ax, kinks[col], units="mm", markers=ax is zoomed)
+                ax.set_xlim(lo, hi)
+                ax.set_ylim(extent[2], extent[3])
         letter_full, letter_zoom = chr(ord("a") + 2 * col), chr(ord("b") + 2 * col)
         name = f" {label}" if label else ""
         full.set_title(f"({letter_full}){name}", loc="left", fontsize="medium")
