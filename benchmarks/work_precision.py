@@ -34,12 +34,26 @@ Error measures
     ``seed noise`` row (the default setting with another seed) is the statistical floor below
     which the paper-scene errors mean nothing.
 
+    The elastic gas has a ``seed noise`` row too (the default setting, dt = 1e-5, from another
+    initial state): the relative difference of the two collision frequencies.
+
 Timing: ``run_seconds`` of each run, the engine prepared and compiled beforehand by a two-frame
 run of the same config (the driver keeps engines), so it is stepping and recording only.
 
-Usage: ``python benchmarks/work_precision.py`` (full, ~4 min of one core) or ``--quick``
-(< 60 s, a smoke run with the default family at two dt only). Writes
-``renders/work_precision.{png,md,json}`` (quick: ``renders/work_precision_quick.*``).
+Figure: only the panels that answer "what do I pay for what error", wall time against the error
+of (a) the e = 0 ball's phases, (b) the gas collision frequency at eta = 0.3 and (c, d) the paper
+scene's mean T~ (wet, dry), each with the floor below which its error means nothing: the event
+timing resolution of half a step for the deterministic ball, the seed noise for the gas and the
+scene. Everything else (the wet ball, eta = 0.1, the energy drift, the f_d/3 peak, which is
+noise at Gamma = 30 where there is no peak, overlaps, us per step) is in the ``.md`` table.
+
+Usage: ``python benchmarks/work_precision.py`` (full; renders/README.md gives its time) or
+``--quick`` (a smoke run with the default family at two dt only; its numbers are not
+measurements).
+Writes ``renders/work_precision.{png,md,json}``; quick runs write
+``renders/quick/work_precision.*`` (ignored by git), so they never replace the committed
+figure; ``--out STEM`` writes elsewhere. ``--replot JSON`` redraws the figure and the table from
+a saved ``.json`` without running anything.
 """
 
 from __future__ import annotations
@@ -172,14 +186,14 @@ def ball_wet(dt, fam, n_cycles=30, gamma=8.0, ref_cache=_BALL_REFERENCES):
 
 
 # ----------------------------------------------------------------------------- (b) elastic gas
-def gas(dt, fam, eta, n=256, duration=0.5, t_per_mass=0.09):
+def gas(dt, fam, eta, n=256, duration=0.5, t_per_mass=0.09, seed=3, velocity_seed=11):
     side = square_box_side(n, D, eta)
     c = tg.SimulationConfig(n_particles=n, width=side, height=side, gamma=0.0, gravity=0.0,
                             periodic_z=True, restitution=tg.ConstantRestitution(1.0),
                             rest_velocity=0.0, frequency=50.0, frames_per_cycle=100,
-                            duration=duration, dt=dt, seed=3, **FAMILIES[fam])
+                            duration=duration, dt=dt, seed=seed, **FAMILIES[fam])
     pos, _ = tg.placement.initial_state(c)
-    rng = np.random.default_rng(11)
+    rng = np.random.default_rng(velocity_seed)
     vel = rng.normal(0.0, 1.0, (n, 2))
     vel -= vel.mean(axis=0)
     vel *= math.sqrt(t_per_mass * 2 * n / np.sum(vel**2))
@@ -244,8 +258,21 @@ def main(argv=None):
     ap.add_argument("--ref-dt", type=float, default=2.5e-6)
     ap.add_argument("--scene-variant-dts", type=int, default=3,
                     help="paper scene: the push/sweeps3/f32 lines use the first K dt of the grid")
-    ap.add_argument("--out", default=None, help="output stem (default renders/work_precision)")
+    ap.add_argument("--out", default=None,
+                    help="output stem (default renders/work_precision; quick runs:"
+                         " renders/quick/work_precision)")
+    ap.add_argument("--replot", default=None, metavar="JSON",
+                    help="redraw the figure and table from a saved .json (runs nothing); they"
+                         " go next to it unless --out is given")
     args = ap.parse_args(argv)
+    if args.replot:
+        src = Path(args.replot)
+        results = json.loads(src.read_text())
+        stem = Path(args.out) if args.out else src.with_suffix("")
+        write_table(results, stem.with_suffix(".md"))
+        plot(results, stem.with_suffix(".png"))
+        log(f"wrote {stem}.{{md,png}} from {src}")
+        return 0
     tg.init(threads=1)
     t_start = time.perf_counter()
     if args.quick:
@@ -256,8 +283,10 @@ def main(argv=None):
         dts, fams = DT_GRID, tuple(FAMILIES)
         scene_laws, scene_dur, ref_dt = ("wet", "dry"), args.scene_duration, args.ref_dt
         ball_cycles, gas_n, gas_dur, etas = (20, 30), 256, 0.5, (0.1, 0.3)
-    stem = Path(args.out) if args.out else ROOT / "renders" / (
-        "work_precision_quick" if args.quick else "work_precision")
+    # Quick (smoke) runs never replace the committed full-run figure.
+    stem = Path(args.out) if args.out else (
+        ROOT / "renders" / "quick" / "work_precision" if args.quick
+        else ROOT / "renders" / "work_precision")
     stem.parent.mkdir(parents=True, exist_ok=True)
     results = {"settings": dict(dts=list(dts), families={f: FAMILIES[f] for f in fams},
                                 scene_duration=scene_dur, scene_reference_dt=ref_dt,
@@ -283,6 +312,16 @@ def main(argv=None):
             for dt in dts:
                 res = gas(dt, fam, eta, n=gas_n, duration=gas_dur)
                 add(f"gas_eta{eta:g}", fam, dt, res)
+        # Statistical floor: the default setting from another initial state, against the
+        # default run at the same dt (1e-5, or the first dt of the grid).
+        base = next((r for r in rows if r["case"] == f"gas_eta{eta:g}"
+                     and r["family"] == "default" and r["dt"] == 1e-5),
+                    next(r for r in rows if r["case"] == f"gas_eta{eta:g}"))
+        noise = gas(base["dt"], "default", eta, n=gas_n, duration=gas_dur, seed=4,
+                    velocity_seed=12)
+        noise["error"] = abs(noise["frequency_ratio"] / base["frequency_ratio"] - 1)
+        noise["noise_dt"] = base["dt"]
+        add(f"gas_eta{eta:g}", "seed_noise", float("nan"), noise)
     for law in scene_laws:
         ref = scene(law, ref_dt, "sweeps3", scene_dur)
         add(f"scene_{law}", "reference", ref_dt, ref)
@@ -324,7 +363,14 @@ def write_table(results, path):
     out = ["# Work-precision of the time-stepped engine", "",
            f"One CPU thread; wall time excludes the JIT compile (see the script). Paper-scene runs"
            f" are {s['scene_duration']:g} s long (0.5 s transient), against a reference of the"
-           f" same length at dt = {s['scene_reference_dt']:g} s with 3 sweeps.", ""]
+           f" same length at dt = {s['scene_reference_dt']:g} s with 3 sweeps.", "",
+           "The figure (`.png`) shows wall time against the error of the e = 0 ball's phases,"
+           " the gas collision frequency at eta = 0.3 and the paper scene's mean T~, each with"
+           " its floor (timing resolution, seed noise). Every other measure is only here: the"
+           " wet ball, eta = 0.1, the energy drift, the f_d/3 peak (noise at Gamma = 30, where"
+           " there is no peak), the overlaps and the cost per step.", ""]
+    if s.get("quick"):
+        out += ["**Quick (smoke) run: these numbers are not measurements.**", ""]
     out += ["## (a) single particle and (b) elastic gas", "",
             "| case | family | dt [s] | step used [s] | wall [s] | error | extra |",
             "|---|---|---|---|---|---|---|"]
@@ -337,6 +383,10 @@ def write_table(results, path):
         elif r["case"] == "ball_wet":
             extra = (f"rms impact-phase error [deg]; max {r['max_err_deg']:.3g}; impacts "
                      f"{r['n_impacts']}/{r['n_ref']}")
+        elif r["family"] == "seed_noise":
+            extra = (f"another initial state at dt = {_fmt(r.get('noise_dt'), '.2g')}: error ="
+                     f" |omega/omega_default - 1| (the statistical floor); omega/omega_E ="
+                     f" {r['frequency_ratio']:.4f}")
         else:
             extra = (f"omega/omega_E = {r['frequency_ratio']:.4f}; |dKE/KE| = "
                      f"{r['energy_drift']:.2e}; max overlap {r['max_overlap_d']:.2e} d")
@@ -361,20 +411,37 @@ def write_table(results, path):
     print("\n".join(out))
 
 
+# (case, key, title, x label, floor): the panels of the figure; everything else is in the table.
 PANELS = [
-    ("ball_e0", "error", "(a) e = 0 ball: max phase error [deg]"),
-    ("ball_wet", "error", "(a) wet ball: rms impact-phase error [deg]"),
-    ("gas_eta0.1", "error", "(b) gas eta = 0.1: |omega/omega_E - 1|"),
-    ("gas_eta0.3", "error", "(b) gas eta = 0.3: |omega/omega_E - 1|"),
-    ("gas_eta0.3", "energy_drift", "(b) gas eta = 0.3: |KE(t)/KE(0) - 1|"),
-    ("scene_wet", "T_err", "(c) wet: T~ relative error"),
-    ("scene_dry", "T_err", "(c) dry: T~ relative error"),
-    ("scene_wet", "peak_centre_err", "(c) wet: f_d/3 centre error [Hz]"),
-    ("scene_wet", "max_overlap_d", "(c) wet: max overlap [d]"),
-    ("scene_dry", "max_overlap_d", "(c) dry: max overlap [d]"),
-    ("scene_wet", "mean_overlap_d", "(c) wet: mean overlap [d]"),
-    ("scene_dry", "peak_centre_err", "(c) dry: f_d/3 centre error [Hz]"),
+    ("ball_e0", "error", "(a) e = 0 ball vs the exact event-driven ball",
+     "max take-off / landing phase error [deg]", "resolution"),
+    ("gas_eta0.3", "error", "(b) elastic gas, eta = 0.3: collision frequency",
+     "|omega / omega_Enskog - 1|", "seed_noise"),
+    ("scene_wet", "T_err", "(c) paper scene, wet: mean T~", "|T~ / T~_ref - 1|",
+     "seed_noise"),
+    ("scene_dry", "T_err", "(d) paper scene, dry: mean T~", "|T~ / T~_ref - 1|",
+     "seed_noise"),
 ]
+# Enskog-Henderson's own accuracy at eta = 0.3 (module docstring): below it the gas error is
+# the closed form's, not the engine's.
+ENSKOG_ACCURACY = {"gas_eta0.3": 5e-3}
+TINY = 1e-17  # errors of exactly 0 are drawn here on the log axes
+
+
+def _log_ticks(axis, lo, hi):
+    """Readable ticks on a log axis over [lo, hi]: decades, with 2 and 5 between them when the
+    range is short, labelled in %g, no minor labels (so labels cannot collide)."""
+    from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
+
+    decades = math.log10(hi / lo)
+    subs = (1.0,) if decades > 2.5 else (1.0, 2.0, 5.0)
+    step = max(1, math.ceil(decades / 6)) if decades > 2.5 else 1
+    if step > 1:
+        axis.set_major_locator(LogLocator(base=10.0 ** step, subs=(1.0,)))
+    else:
+        axis.set_major_locator(LogLocator(base=10.0, subs=subs))
+    axis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+    axis.set_minor_formatter(NullFormatter())
 
 
 def plot(results, path):
@@ -382,47 +449,104 @@ def plot(results, path):
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.lines import Line2D
 
     rows = results["rows"]
-    panels = [p for p in PANELS if any(r["case"] == p[0] for r in rows)]
-    ncol = 4
+    panels = [p for p in PANELS if any(r["case"] == p[0] and r["family"] == "default"
+                                       for r in rows)]
+    ncol = 2 if len(panels) == 4 else len(panels)
     nrow = math.ceil(len(panels) / ncol)
-    fig, axes = plt.subplots(nrow, ncol, figsize=(4.2 * ncol, 3.5 * nrow), squeeze=False)
-    floor = 1e-17
-    for ax, (case, key, title) in zip(axes.flat, panels):
+    fig, axes = plt.subplots(nrow, ncol, figsize=(5.6 * ncol, 4.4 * nrow + 0.9),
+                             squeeze=False)
+    used = set()
+    for ax, (case, key, title, xlabel, floor_kind) in zip(axes.flat, panels):
+        xs, ys = [], []
         for fam, (color, marker) in STYLE.items():
             sel = [r for r in rows if r["case"] == case and r["family"] == fam and key in r]
             if not sel:
                 continue
             sel.sort(key=lambda r: -r["dt"])
-            x = np.array([max(r[key], floor) for r in sel])
+            x = np.array([max(r[key], TINY) for r in sel])
             y = np.array([r["wall"] for r in sel])
-            ax.loglog(x, y, marker=marker, color=color, label=fam, lw=1.2, ms=5)
+            ax.loglog(x, y, marker=marker, color=color, lw=1.2, ms=5)
+            used.add(fam)
+            xs += list(x)
+            ys += list(y)
             if fam == "default":
                 for r, xi, yi in zip(sel, x, y):
-                    ax.annotate(f"{r['dt']:.2g}", (xi, yi), fontsize=6, xytext=(3, 3),
-                                textcoords="offset points")
-        noise = [r for r in rows if r["case"] == case and r["family"] == "seed_noise"
-                 and key in r and key != "max_overlap_d" and key != "mean_overlap_d"]
-        for r in noise:
-            ax.axvline(max(r[key], floor), color="0.5", ls="--", lw=1, label="seed noise")
-        dflt = [r for r in rows if r["case"] == case and r["family"] == "default" and key in r
-                and r["dt"] == 1e-5]
-        for r in dflt:
-            ax.plot([max(r[key], floor)], [r["wall"]], "k*", ms=11, label="current default",
-                    zorder=5)
-        ax.set_title(title, fontsize=9)
-        ax.set_xlabel("error")
-        ax.set_ylabel("wall time [s]")
-        ax.grid(True, which="both", alpha=0.3)
-        ax.legend(fontsize=6)
+                    # Left of and below the point: the lines run up-left from it, and the
+                    # other families lie beside it at about the same height.
+                    ax.annotate(f"{r['dt']:.2g}", (xi, yi), fontsize=7, xytext=(-6, -4),
+                                textcoords="offset points", color=color, ha="right",
+                                va="top")
+                dflt = [(xi, yi) for r, xi, yi in zip(sel, x, y) if r["dt"] == 1e-5]
+                for xi, yi in dflt:
+                    ax.plot([xi], [yi], "k*", ms=12, zorder=5)
+                    used.add("star")
+                if floor_kind == "resolution":
+                    # Event times come from frames one step apart: each is known to +-dt/2,
+                    # i.e. 180 f dt degrees of phase; an error at or below it is unresolved.
+                    res = np.array([180.0 * BALL_F * r["time_step"] for r in sel])
+                    ax.plot(res, y, "|", color="0.35", ms=14, mew=1.5)
+                    used.add("resolution")
+                    xs += list(res)
+        if floor_kind == "seed_noise":
+            for r in rows:
+                if r["case"] == case and r["family"] == "seed_noise" and key in r:
+                    ax.axvline(max(r[key], TINY), color="0.35", ls="--", lw=1.2)
+                    used.add("seed_noise")
+                    xs.append(max(r[key], TINY))
+        if case in ENSKOG_ACCURACY:
+            ax.axvline(ENSKOG_ACCURACY[case], color="0.35", ls=":", lw=1.4)
+            used.add("enskog")
+            xs.append(ENSKOG_ACCURACY[case])
+        # Whole decades around the data (x; a factor 4 spare on the left for the dt labels),
+        # a margin of ~25 % (y), so every axis has ticks.
+        xlo = 10.0 ** math.floor(math.log10(min(xs) / 4.0))
+        xhi = 10.0 ** math.ceil(math.log10(max(xs)))
+        if xhi / xlo < 100:
+            xlo, xhi = xlo / 3.0, xhi * 3.0
+        ylo, yhi = min(ys) / 1.25, max(ys) * 1.25
+        if yhi / ylo < 5.0:  # at least a factor 5, so that 1-2-5 ticks label it
+            mid = math.sqrt(ylo * yhi)
+            ylo, yhi = mid / 2.25, mid * 2.25
+        ax.set_xlim(xlo, xhi)
+        ax.set_ylim(ylo, yhi)
+        _log_ticks(ax.xaxis, xlo, xhi)
+        _log_ticks(ax.yaxis, ylo, yhi)
+        ax.tick_params(labelsize=8)
+        ax.set_title(title, fontsize=10)
+        ax.set_xlabel(xlabel, fontsize=9)
+        ax.set_ylabel("wall time [s]", fontsize=9)
+        ax.grid(True, which="major", alpha=0.3)
     for ax in list(axes.flat)[len(panels):]:
         ax.axis("off")
+    handles = [Line2D([], [], color=STYLE[f][0], marker=STYLE[f][1], lw=1.2, label=f)
+               for f in STYLE if f in used]
+    extra = {
+        "star": Line2D([], [], color="k", marker="*", ls="", ms=12,
+                       label="current default (dt = 1e-5 s)"),
+        "resolution": Line2D([], [], color="0.35", marker="|", ls="", ms=12, mew=1.5,
+                             label="(a) event timing resolution, half a step"),
+        "seed_noise": Line2D([], [], color="0.35", ls="--", lw=1.2,
+                             label="(b-d) seed noise: statistical floor"),
+        "enskog": Line2D([], [], color="0.35", ls=":", lw=1.4,
+                         label="(b) accuracy of the Enskog-Henderson closed form"),
+    }
+    handles += [h for k, h in extra.items() if k in used]
+    ncol_legend = len(handles) if len(handles) <= 5 else math.ceil(len(handles) / 2)
+    fig.legend(handles=handles, loc="lower center", ncol=ncol_legend, fontsize=8,
+               frameon=False)
     s = results["settings"]
-    fig.suptitle(f"Work-precision, one CPU thread, compile excluded; labels: dt [s]; paper scene"
-                 f" {s['scene_duration']:g} s vs dt = {s['scene_reference_dt']:g} s, 3 sweeps",
-                 fontsize=10)
-    fig.tight_layout()
+    note = " QUICK SMOKE RUN, not measurements." if s.get("quick") else ""
+    fig.suptitle("What each error costs: wall time (one CPU thread, compile excluded) against"
+                 " error; point labels: dt [s]\n"
+                 f"paper scene: {s['scene_duration']:g} s runs against one at"
+                 f" dt = {s['scene_reference_dt']:g} s with 3 sweeps; the rest of the"
+                 f" measures are in the .md table.{note}", fontsize=9.5)
+    legend_rows = math.ceil(len(handles) / ncol_legend)
+    bottom = (0.03 * legend_rows + 0.02) * 5.3 / fig.get_figheight()
+    fig.tight_layout(rect=(0, bottom, 1, 1 - 0.5 / fig.get_figheight()))
     fig.savefig(path, dpi=110)
     plt.close(fig)
 

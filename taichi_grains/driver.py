@@ -128,17 +128,49 @@ def _system_parameters(c: SimulationConfig, pos, vel, spin=None) -> dict:
 
 def _status_error(c: SimulationConfig, code: int, particle: int, value: float, t: float) -> str:
     from .engine import STATUS_MESSAGES
-    from .engine.batch import STATUS_ESCAPED, STATUS_TOO_FAST
+    from .engine.batch import (
+        PAIRS_PER_PARTICLE,
+        SKIN,
+        STATUS_ESCAPED,
+        STATUS_PAIR_OVERFLOW,
+        STATUS_TOO_FAST,
+    )
 
-    msg = f"simulation stopped at t = {t:.6g} s: {STATUS_MESSAGES[code]} (particle {particle}"
+    msg = f"simulation stopped at t = {t:.6g} s: {STATUS_MESSAGES[code]}"
+    if code != STATUS_PAIR_OVERFLOW:  # the overflow is not one particle's
+        msg += f" (particle {particle}"
     if code == STATUS_TOO_FAST:
         safe = DEFAULT_STEP_FRACTION * c.diameter / value
         msg += (f", speed {value:.4g} m/s, {value * c.time_step / c.diameter:.3g} d per step at"
                 f" dt = {c.time_step:.4g} s). Use dt <= {safe:.3g} s (0.025 d per step at that"
                 " speed) in SimulationConfig.dt.")
     elif code == STATUS_ESCAPED:
-        msg += (f", container-frame height {value:.4g} m outside [0, {c.height:g}] m). Use a"
-                f" smaller dt (now {c.time_step:.4g} s) or more n_sweeps (now {c.n_sweeps}).")
+        # Walls clamp every particle back each step, so only a particle that crossed about a
+        # container height in one step gets out: faster than L_z/dt, far above the speed the
+        # config checks dt against, which only an initial velocity can have.
+        crossing = c.height / c.time_step
+        resolved = DEFAULT_STEP_FRACTION * c.diameter / c.time_step
+        msg += (f", container-frame height {value:.4g} m outside [0, {c.height:g}] m). The walls"
+                f" put every particle back each step, so it crossed about the container height"
+                f" in one step: faster than L_z/dt = {crossing:.3g} m/s. The engine does not"
+                f" create such speeds (dt = {c.time_step:.4g} s is checked against the fastest"
+                f" expected impact, {c.max_relative_speed:.3g} m/s), so it came from the initial"
+                f" velocities: keep InitialState.velocity below {resolved:.3g} m/s (0.025 d per"
+                f" step), or use a smaller dt (0.025 d per step at the fastest initial speed) in"
+                f" SimulationConfig.dt. More n_sweeps (now {c.n_sweeps}) only reflects it once"
+                " more per step and is no fix.")
+    elif code == STATUS_PAIR_OVERFLOW:
+        capacity = PAIRS_PER_PARTICLE * c.n_particles
+        msg += (f" ({value:.0f} pairs closer than (1 + SKIN) d = {1 + SKIN:g} d; the capacity is"
+                f" a constant, PAIRS_PER_PARTICLE = {PAIRS_PER_PARTICLE} pairs per particle,"
+                f" {capacity} for N = {c.n_particles}, not a setting). Equal disks that do not"
+                f" overlap have at most 9 neighbours within {1 + SKIN:g} d (4.5 pairs per"
+                " particle), so particles overlap by a large fraction of d: the state broke down,"
+                " typically because particles crossed each other in one step. Fix the cause:"
+                " keep InitialState.velocity below"
+                f" {DEFAULT_STEP_FRACTION * c.diameter / c.time_step:.3g} m/s (0.025 d per step"
+                f" at dt = {c.time_step:.4g} s), or use a smaller dt (0.025 d per step at the"
+                " fastest initial speed) in SimulationConfig.dt.")
     else:
         msg += f"). Check the parameters, or use a smaller dt (now {c.time_step:.4g} s)."
     return msg + " The frames recorded before are kept in error.trajectory."

@@ -1,4 +1,5 @@
-"""The Taichi engine against closed forms, conservation laws and an independent NumPy replay."""
+"""The Taichi engine against closed forms, conservation laws and the exact references of
+``taichi_grains.reference`` (two-body collision, contact time, event-driven ball)."""
 
 import math
 import subprocess
@@ -12,71 +13,66 @@ from scipy.spatial import cKDTree
 import taichi_grains as tg
 
 
-def numpy_pair_operator(v1, v2, n, e, e_t):
-    """PHYSICS.md §2.1 for equal masses: returns the post-impact velocities."""
-    g = v1 - v2
-    un = g @ n
-    gt = g - un * n
-    j = 0.5 * ((1 + e) * un * n + (1 - e_t) * gt)
-    return v1 - j, v2 + j
-
-
-def replay_two_disks(c, pos, vel, n_steps):
-    """Independent NumPy replay of the engine step for two free disks (no gravity, no walls)."""
-    x, v = pos.copy(), vel.copy()
-    dt, d = c.time_step, c.diameter
-    e, e_t = c.restitution.e, c.tangential_restitution
-    hits = []
-    for _ in range(n_steps):
-        x = x + v * dt
-        x[:, 0] = np.mod(x[:, 0], c.width)
-        dr = x[0] - x[1]
-        dr[0] -= c.width * round(dr[0] / c.width)
-        dist = math.hypot(*dr)
-        if dist < d:
-            n = dr / dist
-            g = v[0] - v[1]
-            if g @ n < 0:
-                v0, v1 = numpy_pair_operator(v[0], v[1], n, e, e_t)
-                hits.append((n, v.copy(), np.array([v0, v1])))
-                # back-off to the time of contact along the pre-impact path (PHYSICS.md §6.2)
-                a, b, cc = g @ g, dr @ g, dist**2 - d * d
-                tau = min(max((b + math.sqrt(b * b - a * cc)) / a, 0.0), dt)
-                jv = v[0] - v0
-                x[0] -= jv * tau
-                x[1] += jv * tau
-                v = np.array([v0, v1])
-                dr = dr - 2 * jv * tau
-                dist = math.hypot(*dr)
-            if dist < d:  # residual overlap: half each along the line of centres
-                s = 0.5 * (d - dist) * dr / dist
-                x[0] += s
-                x[1] -= s
-            x[:, 0] = np.mod(x[:, 0], c.width)
-    return x, v, hits
-
-
 @pytest.mark.parametrize("e,e_t", [(1.0, 1.0), (0.6, 0.8), (0.0, 0.5)])
-def test_binary_collision_matches_numpy_and_algebra(e, e_t):
+def test_binary_collision_matches_the_exact_two_body_solution(e, e_t):
+    """Two free disks (no gravity, no wall reached) collide once. Independent references, none
+    a replay of the kernel: the exact contact time t_c (``reference.contact_time``) and the line
+    of centres at the first overlapping step (straight paths r0 + v0 k dt). On the recorded
+    velocities: momentum is conserved exactly, u_n' = -e u_n and g_t' = e_t g_t along that
+    line, the kinetic energy changes by the closed form -(m/4)[(1 - e^2) u_n^2 + (1 - e_t^2)
+    |g_t|^2] (and the engine's ``pair_energy`` ledger agrees), and the result is
+    ``reference.binary_collision`` there; it is within its derived bound of the exact
+    event-driven result at the contact normal. The back-off puts the disks where event-driven
+    motion would: straight to contact at t_c, then straight on with the new velocities."""
+    from taichi_grains.reference import binary_collision, contact_time
+
     c = gas_config(restitution=tg.ConstantRestitution(e), tangential_restitution=e_t)
     pos = np.array([[5 * D, 7 * D], [5 * D + 1.0005 * D * 0.8, 7 * D + 1.0005 * D * 0.6]])
     vel = np.array([[0.3, 0.1], [-0.2, 0.25]])
     traj = tg.simulate(c, initial_state=tg.InitialState(pos, vel), record_dtype=np.float64)
-    steps = traj.metadata["steps"]
-    x_ref, v_ref, hits = replay_two_disks(c, pos, vel, steps)
-    assert len(hits) == 1 and traj.metadata["counters"]["pair_collisions"] == 1
-    # Same operations in the same order in f64: agreement to round-off.
-    np.testing.assert_allclose(traj.final_velocity, v_ref, rtol=1e-12, atol=1e-15)
-    np.testing.assert_allclose(traj.final_position, x_ref, rtol=1e-12, atol=1e-15)
-    n, before, after = hits[0]
-    np.testing.assert_allclose(after.sum(0), before.sum(0), atol=1e-15)  # momentum
-    g0, g1 = before[0] - before[1], after[0] - after[1]
-    assert g1 @ n == pytest.approx(-e * (g0 @ n), abs=1e-15)
-    np.testing.assert_allclose(g1 - (g1 @ n) * n, e_t * (g0 - (g0 @ n) * n), atol=1e-15)
-    # Energy loss (PHYSICS.md §2.1) matches the engine's ledger.
-    gt0 = g0 - (g0 @ n) * n
-    de = -0.25 * ((1 - e * e) * (g0 @ n) ** 2 + (1 - e_t * e_t) * (gt0 @ gt0))
-    assert traj.metadata["counters"]["pair_energy"] == pytest.approx(de, rel=1e-12, abs=1e-18)
+    assert traj.metadata["counters"]["pair_collisions"] == 1
+    dt, t_end = c.time_step, traj.metadata["steps"] * c.time_step
+    dr0, g0 = pos[0] - pos[1], vel[0] - vel[1]
+    t_c = float(contact_time(dr0, g0, D))
+    assert 0 < t_c < t_end - dt
+    # The engine finds the pair overlapping at the end of the first step after t_c.
+    k_hit = math.floor(t_c / dt) + 1
+    dr_hit = dr0 + g0 * k_hit * dt
+    assert np.hypot(*dr_hit) < D < np.hypot(*(dr0 + g0 * (k_hit - 1) * dt))
+    n = dr_hit / np.hypot(*dr_hit)
+    after = traj.final_velocity
+    g1 = after[0] - after[1]
+    scale = np.hypot(*g0)
+    np.testing.assert_allclose(after.sum(0), vel.sum(0), rtol=0, atol=1e-15 * scale)
+    un0, un1 = g0 @ n, g1 @ n
+    gt0, gt1 = g0 - un0 * n, g1 - un1 * n
+    assert un0 < 0
+    assert un1 == pytest.approx(-e * un0, abs=1e-14 * scale)
+    np.testing.assert_allclose(gt1, e_t * gt0, rtol=0, atol=1e-14 * scale)
+    ref = np.array(binary_collision(dr_hit, 0.0 * dr_hit, vel[0], vel[1], e_n=e, e_t=e_t))
+    np.testing.assert_allclose(after, ref, rtol=0, atol=1e-14 * scale)
+    # Energy per unit mass: measured change, closed form, ledger.
+    de = 0.5 * (np.sum(after**2) - np.sum(vel**2))
+    closed = -0.25 * ((1 - e * e) * un0**2 + (1 - e_t * e_t) * (gt0 @ gt0))
+    assert de == pytest.approx(closed, rel=1e-12, abs=1e-15 * scale**2)
+    assert traj.metadata["counters"]["pair_energy"] == pytest.approx(de, rel=1e-12,
+                                                                     abs=1e-15 * scale**2)
+    # The exact event-driven collision uses the normal at contact; the engine's, one overlap
+    # later, is off by theta, which moves each post-impact velocity by <= (e + e_t) |g| theta.
+    n_c = (dr0 + g0 * t_c) / D
+    theta = math.acos(min(1.0, float(n @ n_c)))
+    assert theta < 0.01
+    exact = np.array(binary_collision(pos[0] + vel[0] * t_c, pos[1] + vel[1] * t_c, vel[0],
+                                      vel[1], e_n=e, e_t=e_t))
+    assert np.abs(after - exact).max() <= (e + e_t) * scale * theta * 1.01 + 1e-15
+    # Positions: straight to contact at t_c, then straight on with the new velocities, to
+    # round-off (measured 1e-13 d) where the pair separates. At e = 0 the pair keeps touching,
+    # and the line of centres at contact is theta off the engine's normal, so it still closes at
+    # <= |g| theta for a step and gets a residual push of up to |g| theta dt (measured 2e-6 d).
+    expected = pos + vel * t_c + after * (t_end - t_c)
+    slack = scale * theta * dt if e == 0 else 0.0
+    np.testing.assert_allclose(traj.final_position, expected, rtol=0, atol=1e-12 * D + slack)
+    assert np.hypot(*(expected[0] - expected[1])) > D
 
 
 def test_collision_across_periodic_seam():
@@ -90,51 +86,62 @@ def test_collision_across_periodic_seam():
     assert np.all((traj.position[..., 0] >= 0) & (traj.position[..., 0] < c.width))
 
 
-def test_moving_wall_impact_matches_numpy_replay():
-    """A ball dropped on a plate vibrating at Gamma = 5: impacts use the velocity relative to the
-    wall (PHYSICS.md §2.2), replayed step by step in NumPy."""
-    c = tg.SimulationConfig(n_particles=1, width=20 * D, height=14 * D, gamma=5.0, frequency=70.0,
-                            restitution=tg.ConstantRestitution(0.5), tangential_restitution=0.7,
-                            frames_per_cycle=100, duration=0.1, rest_velocity=0.0)
-    pos, vel = np.array([[7 * D, 4 * D]]), np.array([[0.05, 0.0]])
-    traj = tg.simulate(c, initial_state=tg.InitialState(pos, vel), record_dtype=np.float64)
-    dt, r, g, e, e_t = c.time_step, c.radius, c.gravity, 0.5, 0.7
+@pytest.mark.parametrize("vz0", [0.0, 0.4], ids=["bottom", "lid-and-bottom"])
+def test_moving_wall_impacts_match_the_exact_event_driven_ball(vz0):
+    """A ball bouncing with e = 0.5, e_t = 0.7 in a box vibrating at Gamma = 5 (dropped from
+    rest: four bottom impacts in 0.1 s; thrown up at 0.4 m/s: a lid impact, then the bottom).
+    Independent references: ``reference.simulate_ball``, the exact event-driven ball (parabolas
+    between impacts, impact roots by Brent's method), and the closed forms u_n' = -e u_n
+    relative to the moving wall and v_x' = e_t v_x. One frame per step; each impact is located
+    from the recorded state before it with the exact wall motion A sin(omega t), not the
+    kernel's in-step parabola (which is good to ~1e-5 of u_n here)."""
+    from scipy.optimize import brentq
+
+    from taichi_grains.reference import simulate_ball
+
+    f, e, e_t, vx0 = 70.0, 0.5, 0.7, 0.05
+    c = tg.SimulationConfig(n_particles=1, width=20 * D, height=14 * D, gamma=5.0, frequency=f,
+                            restitution=tg.ConstantRestitution(e), tangential_restitution=e_t,
+                            frames_per_cycle=1500, duration=0.1, rest_velocity=0.0)
+    assert c.steps_per_frame == 1
+    x0, z0 = 7 * D, 4 * D
+    start = tg.InitialState(np.array([[x0, z0]]), np.array([[vx0, vz0]]))
+    traj = tg.simulate(c, initial_state=start, record_dtype=np.float64)
+    ref = simulate_ball(f, c.gamma, law=tg.ConstantRestitution(e), diameter=D,
+                        height=c.height, z0=z0, v0=vz0, t_end=c.duration, v_rest=1e-9)
+    walls = ["lid", "bottom"] if vz0 > 0 else ["bottom"] * 4
+    assert ref.impact_wall.tolist() == walls and np.all(ref.restitution == e)
+    assert traj.metadata["counters"]["wall_collisions"] == len(walls)
+    t, dt, g = traj.time, c.time_step, c.gravity
+    z, vz, vx = (traj.position[:, 0, 1], traj.velocity[:, 0, 1], traj.velocity[:, 0, 0])
+    # The whole vertical trajectory, frame by frame, against the exact ball.
+    assert np.abs(z - ref.position(t)).max() < 2e-4 * D
+    assert np.abs(vz - ref.velocity(t)).max() < 1e-5 * c.peak_velocity
+    # Each impact: the steps whose velocity change is not free fall.
+    hits = np.nonzero(np.abs(np.diff(vz) + g * dt) > 1e-9)[0]
+    assert len(hits) == len(walls)
     A, w = c.amplitude, c.angular_frequency
-    x, z, vx, vz = pos[0, 0], pos[0, 1], vel[0, 0], vel[0, 1]
-    impacts = 0
-    for k in range(1, traj.metadata["steps"] + 1):
-        x = (x + vx * dt) % c.width
-        z = z + vz * dt - 0.5 * g * dt * dt
-        vz = vz - g * dt
-        t = k * dt
-        zw, vw = A * math.sin(w * t), A * w * math.cos(w * t)
-        for contact, sign in ((zw + r, 1.0), (zw + c.height - r, -1.0)):
-            pen = sign * (contact - z)
-            if pen > 0:
-                un = sign * (vz - vw)
-                if un < 0:
-                    # back-off along the parabolic relative path (gravity and wall acceleration)
-                    acc = sign * (-g + w * w * zw)
-                    disc = un * un + 2 * acc * pen
-                    tau = 2 * pen / (-un + math.sqrt(disc)) if disc >= 0 else pen / -un
-                    tau = min(tau, dt)
-                    u_c = min(un - acc * tau, 0.0)
-                    u_end = -e * u_c + acc * tau
-                    gap = -e * u_c * tau + 0.5 * acc * tau * tau
-                    if gap < 0:
-                        gap, u_end = 0.0, max(u_end, 0.0)
-                    vz, z = vw + sign * u_end, contact + sign * gap
-                    x = (x + (e_t * vx - vx) * tau) % c.width
-                    vx = e_t * vx
-                    impacts += 1
-                    # the rebound is -e times the impact velocity relative to the moving wall
-                    assert sign * (vz - vw) == pytest.approx(-e * u_c + acc * tau, rel=1e-12)
-                if sign * (z - contact) < 0:
-                    z = contact
-    assert impacts >= 3
-    assert traj.metadata["counters"]["wall_collisions"] == impacts
-    np.testing.assert_allclose(traj.final_position[0], [x, z], rtol=1e-11)
-    np.testing.assert_allclose(traj.final_velocity[0], [vx, vz], rtol=1e-11, atol=1e-14)
+    for k, wall, t_ref, speed_ref in zip(hits, walls, ref.impact_time, ref.impact_speed):
+        sign, contact = (1.0, c.radius) if wall == "bottom" else (-1.0, c.height - c.radius)
+
+        def gap(s, k=k, sign=sign, contact=contact):
+            return sign * (z[k] + vz[k] * s - 0.5 * g * s * s - A * math.sin(w * (t[k] + s))
+                           - contact)
+
+        s = brentq(gap, 0.0, dt, xtol=1e-18)
+        t_c = t[k] + s
+        v_wall = A * w * math.cos(w * t_c)
+        u_in = sign * (vz[k] - g * s - v_wall)
+        u_out = sign * (vz[k + 1] + g * (dt - s) - v_wall)
+        assert abs(t_c - t_ref) < 0.02 * dt  # measured <= 0.005 dt
+        assert -u_in == pytest.approx(speed_ref, rel=1e-4)
+        assert u_out == pytest.approx(-e * u_in, rel=1e-4)
+        assert vx[k + 1] == pytest.approx(e_t * vx[k], rel=1e-14)
+    # Horizontal: v_x = e_t^k v_x0 after k impacts, and x follows it between the exact impacts.
+    assert traj.final_velocity[0, 0] == pytest.approx(vx0 * e_t ** len(walls), rel=1e-13)
+    legs = np.diff(np.concatenate([[0.0], ref.impact_time, [t[-1]]]))
+    x_ref = x0 + vx0 * np.sum(legs * e_t ** np.arange(len(legs)))
+    assert traj.final_position[0, 0] == pytest.approx(x_ref, abs=1e-5 * D)
 
 
 def test_neighbour_list_matches_brute_force():
@@ -295,6 +302,58 @@ def test_dry_bed_rests_with_and_without_rest_rule():
         zcm = traj.position[:, :, 1].mean(axis=1)
         assert zcm[0] - zcm[-1] < 0.01 * D
         assert traj.final_position[:, 1].min() >= traj.config.radius - 1e-12
+
+
+def test_rest_rule_puts_resting_dry_grains_at_rest():
+    """The rest rule (e = 0 for impacts slower than v_rest, default 2 g dt) against closed
+    forms, dry law (e -> 1 as v -> 0), for a wall contact and a pair contact.
+
+    One grain riding a plate vibrated at Gamma = 0.5 (below take-off): relative to the plate it
+    accelerates at most (1 + Gamma) g, so it meets the plate at most (1 + Gamma) g dt < 2 g dt
+    per step. With the rule every such impact is plastic and it rides the plate exactly (gap and
+    relative velocity 0 to round-off); without it (v_rest = 0) it rebounds with
+    e_dry((1 + Gamma) g dt) >= 0.98 and chatters at a fraction of g dt (measured rms 0.11 g dt,
+    gaps of 2e-7 d).
+
+    Two grains stacked on a still plate: with e = 0 at the wall and in the pair, one step maps
+    the upper grain's speed u to u/2 + g dt and its overlap delta to delta/2 + u dt/2 +
+    g dt^2/2, so it settles at the fixed point u = 2 g dt, delta = 3 g dt^2, the lower grain at
+    rest on the plate. Its pair impacts approach u = 2 g dt from below, exactly the default
+    threshold, so this part uses v_rest = 3 g dt. Without the rule the stack settles elsewhere
+    (measured: the upper grain at 1.016 g dt)."""
+    base = dict(width=20 * D, height=14 * D, frequency=50.0, restitution=tg.DryRestitution(),
+                frames_per_cycle=200)
+    c1 = tg.SimulationConfig(n_particles=1, gamma=0.5, duration=0.2, **base)
+    g_dt = c1.gravity * c1.time_step
+    assert c1.resolved_rest_velocity == pytest.approx(2 * g_dt)
+    riding = tg.InitialState(np.array([[5 * D, c1.radius]]), np.array([[0.0, c1.peak_velocity]]))
+    late = slice(c1.n_frames // 2, None)
+    for rule in (True, False):
+        traj = tg.simulate(c1 if rule else c1.replace(rest_velocity=0.0), initial_state=riding,
+                           record_dtype=np.float64)
+        w = c1.angular_frequency
+        relative = traj.velocity[late, 0, 1] - c1.amplitude * w * np.cos(w * traj.time[late])
+        gap = traj.position[late, 0, 1] - traj.container_z[late] - c1.radius
+        rms = np.sqrt(np.mean(relative**2))
+        if rule:
+            assert rms < 1e-9 * g_dt and np.abs(gap).max() < 1e-12 * D
+        else:
+            assert 0.02 * g_dt < rms < 2 * g_dt and gap.max() > 1e-9 * D
+
+    c2 = tg.SimulationConfig(n_particles=2, gamma=0.0, duration=0.1, rest_velocity=3 * g_dt,
+                             **base)
+    stack = tg.InitialState(np.array([[5 * D, c2.radius], [5 * D, c2.radius + D]]))
+    late = slice(-10, None)  # the fixed point is reached geometrically (ratio 1/2 per step)
+    traj = tg.simulate(c2, initial_state=stack, record_dtype=np.float64)
+    lower, upper = traj.velocity[late, 0, 1], traj.velocity[late, 1, 1]
+    np.testing.assert_allclose(lower, 0.0, rtol=0, atol=1e-12 * g_dt)
+    np.testing.assert_allclose(upper, -2 * g_dt, rtol=1e-9)
+    np.testing.assert_allclose(traj.position[late, 0, 1], c2.radius, rtol=0, atol=1e-12 * D)
+    overlap = D - (traj.position[late, 1, 1] - traj.position[late, 0, 1])
+    np.testing.assert_allclose(overlap, 3 * g_dt * c2.time_step, rtol=1e-6)
+    without = tg.simulate(c2.replace(rest_velocity=0.0), initial_state=stack,
+                          record_dtype=np.float64)
+    assert np.abs(without.velocity[late, 1, 1] + 2 * g_dt).min() > 0.5 * g_dt
 
 
 def test_chunking_does_not_change_the_trajectory(monkeypatch):

@@ -12,7 +12,12 @@ from scipy.spatial import cKDTree
 
 import taichi_grains as tg
 from taichi_grains import driver
-from taichi_grains.engine.batch import STATUS_ESCAPED, STATUS_NAN
+from taichi_grains.engine.batch import (
+    PAIRS_PER_PARTICLE,
+    STATUS_ESCAPED,
+    STATUS_NAN,
+    STATUS_PAIR_OVERFLOW,
+)
 from taichi_grains.placement import PLACEMENT_GAP
 
 # Stated tolerances, in diameters.
@@ -176,14 +181,92 @@ def test_too_many_particles_for_a_small_lattice_box():
 @pytest.mark.parametrize("code,needle", [(STATUS_ESCAPED, "left the container"),
                                          (STATUS_NAN, "became NaN")])
 def test_escape_and_nan_messages_name_the_fix(code, needle):
-    """The escape and NaN stops cannot be provoked through the public API (walls clamp every
-    step, inputs are validated), so check the message they would give."""
+    """The message each stop gives, for any particle, value and time (the NaN stop cannot be
+    provoked through the public API, inputs are validated; the escape and the pair-list overflow
+    are provoked in the two tests below)."""
     c = tg.SimulationConfig()
     msg = driver._status_error(c, code, 17, 0.02, 1.25)
     assert needle in msg and "particle 17" in msg and "t = 1.25 s" in msg
     assert "dt" in msg and "error.trajectory" in msg
     if code == STATUS_ESCAPED:
         assert "n_sweeps" in msg and "0.02 m" in msg
+
+
+def _fail_beside_a_healthy_run(config, bad_start):
+    """Run ``config`` twice in one batch, from its own placement and from ``bad_start``: the
+    bad system must raise, the healthy one finish. Returns the SimulationError."""
+    with pytest.raises(tg.SimulationError) as info:
+        tg.simulate_many([config, config], initial_states=[None, bad_start],
+                         record_dtype=np.float64)
+    err = info.value
+    assert err.system == 1
+    healthy = err.trajectories[0]
+    assert healthy.n_frames == config.n_frames and healthy.metadata["status"] == 0
+    # Checks run every few steps and before every recorded frame, and the engine cannot make a
+    # particle this fast (the config checks dt against the fastest expected impact), so the
+    # breakdown can only come from the initial state and trips within the first frame: the
+    # trajectory keeps frame 0, the initial state itself.
+    partial = err.trajectory
+    assert partial.n_frames == 1 and partial.metadata["status"] != 0
+    np.testing.assert_array_equal(partial.position[0], bad_start.position)
+    np.testing.assert_array_equal(partial.velocity[0], bad_start.velocity)
+    return err
+
+
+def test_a_particle_crossing_the_container_in_one_step_escapes():
+    """STATUS_ESCAPED for real: the walls put every particle back each step by reflecting its
+    overshoot, so a particle gets out only if it overshoots the lid by more than the container
+    height in one step, i.e. moves faster than ~L_z/dt. The config refuses such a dt for the
+    expected speeds, but an InitialState velocity is not limited: 3 L_z/dt upwards (e = 1
+    walls) lands the particle below the bottom after one reflection."""
+    c = tg.SimulationConfig(n_particles=2, width=20 * D, height=14 * D, gamma=0.0,
+                            frequency=50.0, restitution=tg.ConstantRestitution(1.0),
+                            frames_per_cycle=100, duration=0.01)
+    crossing = c.height / c.time_step
+    pos = np.array([[5 * D, 7 * D], [12 * D, 3 * D]])
+    vel = np.array([[0.0, 3 * crossing], [0.1, 0.0]])
+    err = _fail_beside_a_healthy_run(c, tg.InitialState(pos, vel))
+    assert err.trajectory.metadata["status"] == STATUS_ESCAPED
+    message = str(err)
+    assert message.startswith("system 1: simulation stopped at t = ")
+    # The cause (left the container, by crossing it in one step) and the fix (the initial
+    # velocity or dt), with the numbers that apply.
+    assert "a particle left the container (particle 0" in message
+    assert f"L_z/dt = {crossing:.3g} m/s" in message
+    assert "InitialState.velocity below" in message and "SimulationConfig.dt" in message
+    assert "error.trajectory" in message
+
+
+def test_particles_crossing_each_other_in_one_step_overflow_the_pair_list():
+    """STATUS_PAIR_OVERFLOW for real. The list holds PAIRS_PER_PARTICLE = 8 pairs per particle,
+    and equal disks that do not overlap have at most 9 neighbours within (1 + SKIN) d = 1.5 d
+    (two centres at <= 1.5 d from a third and >= d apart subtend >= arccos(1 - 1/4.5) = 38.9
+    deg, so 4.5 pairs per particle at most): no legal packing overflows it. 24 disks on a ring
+    of radius 4 d (1.04 d apart), each launched at the centre so fast that one step lands them
+    all within 0.12 d of it, give 24 * 23 / 2 = 276 pairs > 8 * 24 = 192; the build in the
+    first step reports it."""
+    c = tg.SimulationConfig(n_particles=24, width=20 * D, height=14 * D, gamma=0.0,
+                            gravity=0.0, frequency=50.0,
+                            restitution=tg.ConstantRestitution(1.0), frames_per_cycle=100,
+                            duration=0.01)
+    n = c.n_particles
+    assert n * (n - 1) // 2 > PAIRS_PER_PARTICLE * n
+    ring = 4 * D
+    angle = 2 * np.pi * np.arange(n) / n
+    radial = np.column_stack([np.cos(angle), np.sin(angle)])
+    pos = np.array([10 * D, 7 * D]) + ring * radial
+    vel = -(0.97 * ring / c.time_step) * radial
+    err = _fail_beside_a_healthy_run(c, tg.InitialState(pos, vel))
+    assert err.trajectory.metadata["status"] == STATUS_PAIR_OVERFLOW
+    message = str(err)
+    assert message.startswith(f"system 1: simulation stopped at t = {c.time_step:.6g} s")
+    assert "(276 pairs closer than (1 + SKIN) d = 1.5 d" in message
+    # It names the cause (massive overlap: the state broke down) and a fix that exists (the
+    # initial velocities or dt), and says the capacity is a constant, not a setting.
+    assert f"PAIRS_PER_PARTICLE = {PAIRS_PER_PARTICLE}" in message and "not a setting" in message
+    assert "state broke down" in message
+    assert "InitialState.velocity below" in message and "SimulationConfig.dt" in message
+    assert "particle -1" not in message
 
 
 def test_a_nan_stops_the_engine_before_the_frame_is_recorded():
