@@ -1,13 +1,16 @@
 """``Trajectory``: the recorded frames of one run, with the config that made them.
 
-Pure NumPy; no Taichi. Saved as ``.npz`` with the config (JSON) and run metadata embedded, written
+Pure NumPy; no Taichi. ``save`` writes an ``.npz``, or HDF5 for a ``.h5``/``.hdf5`` name, with the
+config (JSON), the run metadata and the kind tag ``"taichi_grains.trajectory"`` embedded,
 atomically (a temporary file renamed into place) so an interrupted save never leaves a broken file.
+``load`` reads both formats and can read a range of frames. The formats, the streaming
+``TrajectoryWriter`` (frames written as they are made) and ``simulate_to_file`` are in
+``taichi_grains.trajectory_io``.
 """
 
 from __future__ import annotations
 
 import contextlib
-import json
 import os
 import tempfile
 from dataclasses import dataclass, field
@@ -16,7 +19,12 @@ import numpy as np
 
 from .config import SimulationConfig
 
-FORMAT_VERSION = 1
+# Version 2: the ``kind`` tag, strict-JSON metadata, and the HDF5 format. Version 1 files (.npz
+# without the tag) are still read.
+FORMAT_VERSION = 2
+
+TRAJECTORY_KIND = "taichi_grains.trajectory"
+"""The ``kind`` tag of a trajectory file (sweep tables carry ``"taichi_grains.sweep"``)."""
 
 
 @contextlib.contextmanager
@@ -26,6 +34,13 @@ def atomic_path(path: str | os.PathLike, suffix: str | None = None):
 
     ``suffix`` (default: the extension of ``path``) lets writers that pick a format from the
     file name (imageio, gsd) see the right one.
+
+    The temporary file is ``.tmp-<random><suffix>`` in the target's folder (so the final rename
+    stays on one file system). Any exception, KeyboardInterrupt included, removes it; a hard kill
+    (SIGKILL, power loss) cannot, and leaves it behind. ``sweep`` removes such leftovers in its
+    own folders when it starts; elsewhere a ``.tmp-*`` file whose writer is gone is safe to
+    delete. Streamed HDF5 trajectories (``trajectory_io.TrajectoryWriter``) do not use this:
+    they are written in place so that a killed run keeps its frames.
     """
     path = os.fspath(path)
     directory = os.path.dirname(os.path.abspath(path))
@@ -135,50 +150,42 @@ class Trajectory:
         return 0.5 * self.config.moment_of_inertia * np.sum(w * w, axis=1)
 
     def save(self, path: str | os.PathLike) -> None:
-        """Write an ``.npz`` (config and metadata embedded as JSON), atomically."""
-        arrays = {
-            "time": self.time,
-            "position": self.position,
-            "velocity": self.velocity,
-            "container_z": self.container_z,
-            "config_json": np.array(self.config.to_json()),
-            "metadata_json": np.array(json.dumps(self.metadata, sort_keys=True, default=str)),
-            "format_version": np.array(FORMAT_VERSION),
-        }
-        if self.final_position is not None:
-            arrays["final_position"] = self.final_position
-            arrays["final_velocity"] = self.final_velocity
-        if self.config.rough:
-            arrays["angular_velocity"] = np.ascontiguousarray(self.angular_velocity)
-            if self.final_angular_velocity is not None:
-                arrays["final_angular_velocity"] = self.final_angular_velocity
-        atomic_write(path, lambda handle: np.savez(handle, **arrays))
+        """Write the trajectory atomically, with its config and metadata embedded.
+
+        A ``.h5``/``.hdf5`` name writes HDF5 (chunked, compressed, readable in part); any other
+        name an ``.npz``. Both carry ``kind = "taichi_grains.trajectory"``
+        (``taichi_grains.trajectory_io``).
+        """
+        from . import trajectory_io
+
+        trajectory_io.save(self, path)
 
     @classmethod
-    def load(cls, path: str | os.PathLike) -> Trajectory:
-        """Read a trajectory written by ``save``."""
-        with np.load(path, allow_pickle=False) as data:
-            version = int(data["format_version"])
-            if version != FORMAT_VERSION:
-                raise ValueError(f"{path}: trajectory format_version = {version} is not supported"
-                                 f" (this library reads version {FORMAT_VERSION}).")
-            final_p = data["final_position"] if "final_position" in data else None
-            final_v = data["final_velocity"] if "final_velocity" in data else None
-            spin = data["angular_velocity"] if "angular_velocity" in data else None
-            final_w = (data["final_angular_velocity"] if "final_angular_velocity" in data
-                       else None)
-            return cls(
-                time=data["time"],
-                position=data["position"],
-                velocity=data["velocity"],
-                container_z=data["container_z"],
-                config=SimulationConfig.from_json(str(data["config_json"])),
-                metadata=json.loads(str(data["metadata_json"])),
-                final_position=final_p,
-                final_velocity=final_v,
-                angular_velocity=spin,
-                final_angular_velocity=final_w,
-            )
+    def load(cls, path: str | os.PathLike, frames=None) -> Trajectory:
+        """Read a trajectory file (``.npz`` or HDF5, told apart by content).
+
+        Parameters
+        ----------
+        path : str or PathLike
+        frames : slice, range, int or None
+            The frames to read, e.g. ``slice(1000, 2000)``, ``slice(None, None, 10)`` or ``-1``
+            (the last frame); None reads all. The result equals ``load(path)`` sliced the same
+            way (final state and metadata included). From HDF5 only the chunks holding those
+            frames are read; an ``.npz`` has no partial reads, so each frame array is still
+            read (and decompressed) whole before it is sliced.
+
+        Raises
+        ------
+        ConfigError
+            ``path`` is not a trajectory file: missing (also a ``FileNotFoundError``), empty,
+            text, truncated, a sweep table, or a foreign ``.npz``/HDF5 file; the message names
+            the path and what was expected. A file written by a run that is still going, or
+            was killed, loads with the frames written so far (``metadata["complete"]`` is
+            False).
+        """
+        from . import trajectory_io
+
+        return trajectory_io.load(path, frames)
 
     def slice_frames(self, start: int = 0, stop: int | None = None) -> Trajectory:
         """A view of frames ``start:stop``."""
