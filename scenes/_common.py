@@ -69,6 +69,9 @@ def parser(description: str, default_seeds=(1,)) -> argparse.ArgumentParser:
                    help="placement seeds (several are batched in one simulate/stream call)")
     p.add_argument("--duration", type=float, default=None,
                    help="simulated time [s] (default: 7 s, or the --quick duration)")
+    p.add_argument("--model", choices=MODELS, default="stated",
+                   help="the paper's stated model, or the best closure of the closure study"
+                        " (SimulationConfig.paper; outputs get a _closure suffix)")
     p.add_argument("--threads", type=int, default=1,
                    help="CPU threads for the batched engine (the machine is shared: default 1)")
     return p
@@ -105,14 +108,44 @@ def law(kind: str, st_c: float = PAPER["st_c"], e_inf: float = PAPER["e_inf"],
     raise ValueError(f"law kind {kind!r}: use 'wet', 'dry', 'wet_two_body' or 'plastic'")
 
 
+MODELS = ("stated", "closure")
+MODEL_NOTES = {"stated": "stated model",
+               "closure": "closure: rough disks mu 0.5, dry v in mm/s, eta in Pa s"}
+
+
 def paper_config(kind: str = "wet", *, duration: float = PAPER["duration"], seed: int = 1,
-                 **changes) -> tg.SimulationConfig:
-    """The paper's reference config (wet or dry law), with ``changes`` on top."""
+                 model: str = "stated", **changes) -> tg.SimulationConfig:
+    """The paper's reference config (wet or dry law) in ``model`` ("stated" or "closure",
+    ``SimulationConfig.paper``), with ``changes`` on top. The variants "wet_two_body" and
+    "plastic" exist in the stated model only."""
     base = {"n_particles": PAPER["n_particles"], "frequency": PAPER["frequency"],
             "gamma": PAPER["gamma"], "frames_per_cycle": PAPER["frames_per_cycle"],
-            "restitution": law(kind), "duration": duration, "seed": seed}
+            "duration": duration, "seed": seed}
     base.update(changes)
-    return tg.SimulationConfig(**base)
+    if kind in ("wet", "dry"):
+        return tg.SimulationConfig.paper(kind, model, **base)
+    if model != "stated":
+        raise ValueError(f"law kind {kind!r} exists in the stated model only")
+    return tg.SimulationConfig(restitution=law(kind), **base)
+
+
+def law_note(config: tg.SimulationConfig) -> str:
+    """A short label of a run's law: "wet (St_c = 40, e_inf = 0.91)", "dry (κ = 0.1)", ..."""
+    law = config.restitution
+    if isinstance(law, tg.WetRestitution):
+        eta = "" if law.viscosity == 1e-3 else f", η = {law.viscosity:g} Pa s"
+        return f"wet (St_c = {law.st_c:g}, e_inf = {law.e_inf:g}{eta})"
+    if isinstance(law, tg.DryRestitution):
+        return f"dry (κ = {law.kappa:.3g})"
+    return law.describe()
+
+
+def output_name(args, filename: str) -> str:
+    """``filename`` in ``args.out_dir``, with ``_closure`` before the extension for
+    ``--model closure`` (so the stated and closure figures live side by side)."""
+    stem, ext = os.path.splitext(filename)
+    suffix = "" if getattr(args, "model", "stated") == "stated" else f"_{args.model}"
+    return os.path.join(args.out_dir, f"{stem}{suffix}{ext}")
 
 
 def describe_run(args) -> str:

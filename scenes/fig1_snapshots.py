@@ -13,8 +13,6 @@ between regions I and II is then most visible); both panels show the same frame 
 
 from __future__ import annotations
 
-import os
-
 import _common as C
 import numpy as np
 
@@ -32,8 +30,8 @@ def main(argv=None):
     print(C.describe_run(args), flush=True)
     seed = args.seeds[0]
     with C.Timer("fig1_snapshots"):
-        configs = [C.paper_config("dry", duration=args.duration, seed=seed),
-                   C.paper_config("wet", duration=args.duration, seed=seed)]
+        configs = [C.paper_config("dry", duration=args.duration, seed=seed, model=args.model),
+                   C.paper_config("wet", duration=args.duration, seed=seed, model=args.model)]
         c = configs[0]
         last = c.n_frames - 1
         if args.time is not None:
@@ -57,7 +55,7 @@ def main(argv=None):
             rule = (f"frame of largest wet compartment-height spread in the last"
                     f" {args.window_cycles:g} cycles")
         print(f"frame {frame}, t = {frame * c.frame_interval:.4f} s ({rule})", flush=True)
-        path = os.path.join(args.out_dir, "fig1_snapshots.png")
+        path = C.output_name(args, "fig1_snapshots.png")
         # One-frame Trajectories, so each panel is titled with (and records) its own config.
         sources = [tg.Trajectory(time=r.time[frame:frame + 1], position=r.kept[frame][None],
                                  velocity=np.zeros_like(r.kept[frame][None]),
@@ -71,7 +69,8 @@ def main(argv=None):
             sources, 0, path, labels=["dry", "wet"], kinks=kinks,
             kink_time=frame * c.frame_interval,
             title=(f"Fig. 1: N = {c.n_particles}, f = {c.frequency:g} Hz, Γ = {c.gamma:g},"
-                   f" seed {seed}; gray crosses: compartment c.m. (N_c = 50)"))
+                   f" seed {seed}; {C.MODEL_NOTES[args.model]}\ngray crosses: compartment c.m."
+                   " (N_c = 50); I, II, III: regions of different collision cycle"))
     C.report_written([path])
 
 

@@ -13,8 +13,6 @@ or 23.75-34 (h = 13 d) at 70 Hz): lower 18, 20, 22, 24; upper 28, 32, 36, 40. Al
 
 from __future__ import annotations
 
-import os
-
 import _common as C
 
 from taichi_grains.render import render_spectra
@@ -32,7 +30,8 @@ def main(argv=None):
     gammas = list(args.lower) + list(args.upper)
     paths = []
     with C.Timer("fig2_spectra"):
-        configs = [C.paper_config("wet", duration=args.duration, seed=seed, gamma=g)
+        configs = [C.paper_config("wet", duration=args.duration, seed=seed, gamma=g,
+                                   model=args.model)
                    for g in gammas]
         reduced = C.run_reduced(configs, heights=False, temperature=False)
         results = {}
@@ -56,7 +55,7 @@ def main(argv=None):
                       f"{' (f_d/3 passes)' if 3 in results[g][1].passing else ''}"
                       for g in values]
             name = "lower" if panel == "a" else "upper"
-            path = os.path.join(args.out_dir, f"fig2{panel}_spectra_{name}.png")
+            path = C.output_name(args, f"fig2{panel}_spectra_{name}.png")
             render_spectra(
                 spectra, path, configs[0].frequency, labels,
                 inset_index=inset if panel == "a" else None,

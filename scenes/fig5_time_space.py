@@ -11,8 +11,6 @@ Heights are in the lab frame (the paper does not say; ``--frame container`` subt
 
 from __future__ import annotations
 
-import os
-
 import _common as C
 import numpy as np
 
@@ -29,8 +27,8 @@ def main(argv=None):
     print(C.describe_run(args), flush=True)
     seed = args.seeds[0]
     with C.Timer("fig5_time_space"):
-        configs = [C.paper_config("wet", duration=args.duration, seed=seed),
-                   C.paper_config("dry", duration=args.duration, seed=seed)]
+        configs = [C.paper_config("wet", duration=args.duration, seed=seed, model=args.model),
+                   C.paper_config("dry", duration=args.duration, seed=seed, model=args.model)]
         wet, dry = C.run_reduced(configs, temperature=False)
         c = configs[0]
         heights = []
@@ -46,15 +44,16 @@ def main(argv=None):
         for name, k in zip(("wet", "dry"), kinks):
             if k is not None:
                 print(f"kinks, {name}: {k.summary()}", flush=True)
-        path = os.path.join(args.out_dir, "fig5_time_space.png")
+        path = C.output_name(args, "fig5_time_space.png")
         render_time_space(
             heights, [wet.time[:wet.frames], dry.time[:dry.frames]], path,
-            labels=("wet (St_c = 40, e_inf = 0.91)", "dry (κ = 0.1)"), zoom=zoom,
+            labels=(C.law_note(configs[0]), C.law_note(configs[1])),
+            zoom=zoom,
             drive_frequency=c.frequency, zoom_cycles=args.zoom_cycles, width=c.width,
             sources=configs, kinks=kinks,
             title=(f"Fig. 5: N = {c.n_particles}, f = {c.frequency:g} Hz, Γ = {c.gamma:g},"
-                   f" seed {seed}, N_c = 50, {args.frame} frame; lines: kink fronts"
-                   " (solid traveling, dashed standing)"))
+                   f" seed {seed}, {args.frame} frame; {C.MODEL_NOTES[args.model]}\nlines:"
+                   " kink fronts (solid traveling, dashed standing)"))
     C.report_written([path])
 
 

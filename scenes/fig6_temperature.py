@@ -11,8 +11,6 @@ their mean and spread over the seeds.
 
 from __future__ import annotations
 
-import os
-
 import _common as C
 import numpy as np
 
@@ -24,7 +22,7 @@ def main(argv=None):
     args = C.parse(p, argv)
     print(C.describe_run(args), flush=True)
     with C.Timer("fig6_temperature"):
-        configs = [C.paper_config(kind, duration=args.duration, seed=s)
+        configs = [C.paper_config(kind, duration=args.duration, seed=s, model=args.model)
                    for kind in ("dry", "wet") for s in args.seeds]
         reduced = C.run_reduced(configs, heights=False, temperature=True)
         n = len(args.seeds)
@@ -40,7 +38,7 @@ def main(argv=None):
                   + f"; paper {paper}", flush=True)
         print(f"T~_dry / T~_wet = {means['dry'].mean() / means['wet'].mean():.3f}"
               f" (paper {C.PAPER_T_DRY / C.PAPER_T_WET:.2f})", flush=True)
-        path = os.path.join(args.out_dir, "fig6_temperature.png")
+        path = C.output_name(args, "fig6_temperature.png")
         c = configs[0]
         render_temperature(
             [dry[0].time[:dry[0].frames], wet[0].time[:wet[0].frames]],

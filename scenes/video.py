@@ -12,8 +12,6 @@ real time (5 frames per driving cycle).
 
 from __future__ import annotations
 
-import os
-
 import _common as C
 import numpy as np
 
@@ -29,12 +27,13 @@ def main(argv=None):
     args = C.parse(p, argv)
     print(C.describe_run(args), flush=True)
     with C.Timer("video"):
-        config = C.paper_config(args.law, duration=args.duration, seed=args.seeds[0])
+        config = C.paper_config(args.law, duration=args.duration, seed=args.seeds[0],
+                                model=args.model)
         (r,) = C.run_reduced([config], heights=False, temperature=False,
                              keep=lambda k, f: f % args.every == 0)
         frames = sorted(r.kept)
         position = np.stack([r.kept[f] for f in frames])
-        path = os.path.join(args.out_dir, f"video_{args.law}.mp4")
+        path = C.output_name(args, f"video_{args.law}.mp4")
         path = render_video(position, path, fps=args.fps, width_px=args.width_px,
                             container_z=r.container_z[frames], config=config)
     print(f"{len(frames)} video frames, {len(frames) / args.fps:.1f} s at {args.fps:g} fps")

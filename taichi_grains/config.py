@@ -44,6 +44,12 @@ from .laws import (
 # unchanged, and mu = 0 on the rough kernel reproduces it exactly).
 ENGINE_REVISION = 5
 
+# SimulationConfig.paper(model=...): the paper's stated model, or the best closure of
+# scenes/model_closure.py (docs/closure.md): the dry law with v in mm/s, and eta in Pa s.
+PAPER_MODELS = ("stated", "closure")
+CLOSURE_KAPPA = 0.1 * 1000.0 ** 0.2  # [(s/m)^(1/5)], kappa = 0.1 with v in mm/s
+CLOSURE_VISCOSITY = 1.0  # [Pa s], the paper's "1.0" read as Pa s
+
 OVERLAP_CORRECTIONS = ("backoff", "push")
 PRECISIONS = ("f64", "f32")
 PLACEMENTS = ("random", "lattice")
@@ -377,6 +383,42 @@ class SimulationConfig:
     def area_fraction(self) -> float:
         """N pi d^2 / (4 L_x L_z) [-]."""
         return self.n_particles * math.pi * self.diameter**2 / (4 * self.width * self.height)
+
+    @classmethod
+    def paper(cls, law: str = "wet", model: str = "stated", **changes) -> SimulationConfig:
+        """The paper's reference point (f = 70 Hz, Gamma = 30, N = 700, 7 s), dry or wet, in
+        one of two models; ``changes`` go on top (``SimulationConfig.paper("wet", gamma=20)``).
+
+        ``model="stated"``: the model as the paper states it: smooth spheres, e = 1 - 0.1 v^(1/5)
+        with v in m/s (dry), the Stokes law St_c = 40, e_inf = 0.91 with eta = 1 mPa s (wet).
+        It does not give the paper's state: T~_dry = 1.971 +- 0.003 and T~_wet = 1.533 +- 0.022
+        (paper 0.061 and 0.039), no period 3, no kinks (docs/closure.md).
+
+        ``model="closure"``: the best-scoring member of the closure family of
+        ``scenes/model_closure.py`` (docs/closure.md, renders/model_closure.md): rough disks,
+        Coulomb friction mu = 0.5 with beta0 = 0.35 and I = m a^2 / 2 (q = 1/2), the dry law
+        with v in mm/s (kappa_SI = 0.1 x 1000^(1/5) = 0.398), and the viscosity read as 1 Pa s
+        (every wet impact below St_c, so e = 0). It is **not** a match: measured at the
+        reference point (3 seeds x 7 s), T~_dry = 0.107 +- 0.004 (paper 0.061: +75 %),
+        T~_wet = 0.052 +- 0.002 (0.039: +33 %), ratio 2.05 (paper ~1.56); what it does
+        reproduce: dry fluctuating more than wet (sd in time 0.043 vs 0.033), period 3 in
+        2/3 dry and 3/3 wet seeds, persistent traveling kinks in wet (2/3 and 3/3 seeds) and
+        none in dry (3/3). Two of its three choices are readings of units, not physics.
+        """
+        if law not in ("wet", "dry"):
+            raise ConfigError(f"SimulationConfig.paper(law={law!r}) is invalid: use 'wet' or"
+                              " 'dry'.")
+        if model not in PAPER_MODELS:
+            raise ConfigError(f"SimulationConfig.paper(model={model!r}) is invalid: use one of"
+                              f" {PAPER_MODELS}.")
+        base: dict = {"restitution": WetRestitution() if law == "wet" else DryRestitution()}
+        if model == "closure":
+            base = {"restitution": (WetRestitution(viscosity=CLOSURE_VISCOSITY) if law == "wet"
+                                    else DryRestitution(kappa=CLOSURE_KAPPA)),
+                    "friction": CoulombFriction(mu=0.5, beta0=0.35),
+                    "inertia_factor": 0.5}
+        base.update(changes)
+        return cls(**base)
 
     def replace(self, **changes) -> SimulationConfig:
         """A copy with ``changes`` applied (and validated); for sweeps."""

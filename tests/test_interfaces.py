@@ -51,3 +51,21 @@ def test_cli_config_errors_print_one_line_and_exit_2(tmp_path):
 def test_cli_version():
     result = run_cli("--version")
     assert result.returncode == 0 and result.stdout.strip() == f"taichi_grains {tg.__version__}"
+
+
+def test_paper_reference_point_in_both_models():
+    stated = tg.SimulationConfig.paper("wet")
+    assert stated == tg.SimulationConfig()  # the defaults are the paper's wet reference point
+    assert tg.SimulationConfig.paper("dry").restitution == tg.DryRestitution(kappa=0.1)
+    wet = tg.SimulationConfig.paper("wet", "closure", gamma=20.0)
+    dry = tg.SimulationConfig.paper("dry", "closure")
+    assert wet.gamma == 20.0 and wet.friction == tg.CoulombFriction(0.5, 0.35)
+    assert wet.inertia_factor == 0.5 and dry.friction == wet.friction
+    # kappa = 0.1 (s/mm)^(1/5) in SI units; eta = 1 Pa s: every wet impact is plastic.
+    assert dry.restitution.kappa == pytest.approx(0.1 * 1000**0.2)
+    assert wet.restitution.critical_velocity(diameter=wet.diameter, density=wet.density,
+                                             pair=True) > 100 * wet.max_relative_speed
+    with pytest.raises(ConfigError, match=r"paper\(model='best'\) is invalid: use one of"):
+        tg.SimulationConfig.paper("wet", "best")
+    with pytest.raises(ConfigError, match=r"paper\(law='damp'\) is invalid"):
+        tg.SimulationConfig.paper("damp")

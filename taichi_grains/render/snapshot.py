@@ -134,7 +134,8 @@ def render_snapshots_stack(sources: Sequence, frame: int, path: str | os.PathLik
 
         for ax, result in zip(axes, kinks, strict=True):
             if result is not None and result.has_period:
-                draw_region_labels(ax, result, kink_time, units=units, y=0.86)
+                # In the strip below the bottom wall, clear of the grains and the title.
+                draw_region_labels(ax, result, kink_time, units=units, y=0.08)
     for ax in axes[:-1]:
         ax.set_xlabel("")
     if title:
