@@ -4,6 +4,7 @@ Importing the package does not import Taichi or initialise a backend; ``init`` (
 ``simulate``) does. Analysis, rendering and I/O work on NumPy arrays and saved trajectories.
 """
 
+from .adaptive import adaptive_sweep
 from .config import SimulationConfig
 from .errors import ConfigError, SimulationError
 from .laws import ConstantRestitution, CoulombFriction, DryRestitution, WetRestitution
@@ -28,6 +29,7 @@ __all__ = [
     "simulate_many",
     "stream",
     "sweep",
+    "adaptive_sweep",
     "SweepResult",
     "__version__",
 ]

@@ -1,0 +1,722 @@
+"""Adaptive sweeps: find where the period class changes along one axis instead of gridding it.
+
+``adaptive_sweep(base, out, along="gamma", lo=5.0, hi=40.0, resolution=2.5, frequency=[...])``
+treats every combination of the other keys (``frequency=[30.0, 50.0]``, ...) as one *line* along
+``along`` and, per line:
+
+1. runs a **coarse grid**: the lattice points ``lo + k * resolution`` with k = 0, m, 2m, ... and
+   the last point ``hi`` (m = coarse_step / resolution);
+2. **bisects** every pair of neighbouring finished points whose classes differ: the lattice point
+   halfway between them (k = (a + b) // 2) runs next, until every pair of neighbours of different
+   classes is one ``resolution`` apart. An edge inside a coarse interval of m lattice steps costs
+   at most ceil(log2 m) runs, so a line with E class changes, all seen by the coarse grid, costs
+   about ceil(K / m) + 1 + E * ceil(log2 m) runs (K + 1 lattice points), plus the flicker seeds;
+3. where the class **flickers**, runs ``flicker_seeds`` at the point and uses the majority class
+   (ties: the class of the earliest seed among the tied ones, ``seeds`` before
+   ``flicker_seeds``). A point flickers when (a) both lattice neighbours are finished and its class
+   differs from both (an isolated point at the finest resolution), or (b) it sits at a class change
+   inside a coarse interval whose refined class sequence is not monotone (a class comes back after
+   another one, e.g. 1 2 1 3: only possible with three or more classes). Majority classes can open
+   new brackets; steps 2-3 repeat until nothing is left to run.
+
+The class of a run is its ``period`` (``classify_period``), 0 where the run failed (status != 0);
+with ``classes=(2, 3)`` only those periods are told apart and every other outcome is one class,
+-1 ("other"), so only the edges of the period-2 and period-3 regions are refined.
+
+Every point is on the lattice, so its values equal the full grid's (``lo + k * resolution``, the
+form ``scenes/fig3_stability_diagram.py`` uses) and the results compare point by point with a
+``tg.sweep`` over the same lattice.
+
+Runs happen in **rounds**: a round holds all points the finished ones call for, on all lines
+together, cut into batches of ``batch_size`` systems per engine (as ``tg.sweep`` does), so every
+core has work. The rounds are a deterministic function of the finished points: the schedule is
+replayed from round 0 on the stored results, and the first round with missing points is the one
+that runs. A killed and restarted adaptive sweep therefore runs exactly the points an
+uninterrupted one would have, loses none and recomputes none.
+
+Output is a ``tg.sweep`` table (``taichi_grains.sweep.SWEEP_KIND``; ``<out>.npz``, ``<out>.csv``,
+``<out>.points/``, ``<out>.lock``, strict JSON, atomic rewrites after every batch) of the full
+lattice grid ``{line keys..., along: lattice, "seed": seeds + flicker_seeds}`` that holds only the
+runs the refinement asked for: ``tg.SweepResult.load`` reads it, ``SweepResult.series``/``config``
+work by point index. The adaptive options are stored in the table's options (``"adaptive"``), so
+``tg.sweep`` refuses to resume into an adaptive table and ``adaptive_sweep`` into a full-grid one.
+Rows carry two extra columns: ``adaptive_round`` (the round that ran the point) and
+``adaptive_role`` (``"coarse"``, ``"refine"`` or ``"flicker"``).
+
+``band_edges(result, "frequency", period=3)`` gives, per line, the lowest and highest ``along``
+value whose majority class is ``period``, the brackets around them and the runs the line used.
+
+This module imports no Taichi (the default runner, ``sweep.run_batch``, imports it when it runs).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import os
+import time as _time
+from collections import Counter
+from collections.abc import Callable, Mapping, Sequence
+
+from .config import SimulationConfig
+from .errors import ConfigError
+from .progress import progress_bar
+from .sweep import (
+    SweepResult,
+    _check_grid,
+    _check_resume,
+    _column_value,
+    _dumps,
+    _hash,
+    _lock,
+    _meta,
+    _point_values,
+    _python_scalar,
+    _read_table,
+    _remove_stale_temporaries,
+    _stem,
+    _write_series,
+    _write_tables,
+    run_batch,
+)
+
+__all__ = ["ADAPTIVE_VERSION", "DEFAULT_COARSE_FACTOR", "AdaptiveResult", "adaptive_sweep",
+           "band_edges", "grid_runs"]
+
+ADAPTIVE_VERSION = 1
+"""Version of the refinement rules, stored with the table: a change of the rules changes the
+points a sweep asks for, so a table of another version is not resumed."""
+
+DEFAULT_COARSE_FACTOR = 2
+"""Default ``coarse_step`` in units of ``resolution``: every band at least two lattice points wide
+holds a coarse point, so it is found. Replayed on a table with the classes of the committed Fig. 3
+(``benchmarks/adaptive_vs_grid.py --synthetic``; period-3 bands 1-3 points wide), 2 found every
+band of two or more points with 0.63 of the grid's runs; 3 and more missed the 2-point tripling
+bands at 70 and 80 Hz. No coarse step met the issue's target there (same edges with <= 1/3 of the
+runs): single-point bands are only seen by running every point."""
+
+OTHER = -1
+"""Class of every run whose period is not in ``classes=`` (when that option is given)."""
+
+_FIELDS = tuple(f.name for f in dataclasses.fields(SimulationConfig))
+
+
+# ----------------------------------------------------------------------------- the plan
+@dataclasses.dataclass(frozen=True)
+class _Plan:
+    """What the refinement needs to know, and the point numbering of the full lattice grid."""
+
+    along: str
+    lattice: tuple            # along values, lattice point k -> lo + k * resolution
+    step: int                 # coarse step in lattice points (m)
+    seeds: tuple              # primary seeds (run at every point)
+    flicker_seeds: tuple      # extra seeds at flickering points
+    classes: tuple | None     # periods told apart (None: all)
+    n_lines: int
+
+    @property
+    def n_k(self) -> int:
+        return len(self.lattice)
+
+    @property
+    def all_seeds(self) -> tuple:
+        return self.seeds + self.flicker_seeds
+
+    def index(self, line: int, k: int, s: int) -> int:
+        """Cartesian index (line keys, then along, then seed; last fastest) of a run."""
+        return (line * self.n_k + k) * len(self.all_seeds) + s
+
+    def split(self, index: int) -> tuple[int, int, int]:
+        """``(line, k, seed position)`` of a cartesian index."""
+        ns = len(self.all_seeds)
+        line, rest = divmod(index, self.n_k * ns)
+        k, s = divmod(rest, ns)
+        return line, k, s
+
+    def coarse(self) -> list[int]:
+        last = self.n_k - 1
+        ks = list(range(0, last + 1, self.step))
+        if ks[-1] != last:
+            ks.append(last)
+        return ks
+
+    def label(self, row: Mapping) -> int:
+        """Class of one run: its period, 0 if it failed, ``OTHER`` if not in ``classes``."""
+        period = int(row["period"]) if int(row.get("status", 0)) == 0 else 0
+        if self.classes is not None and period not in self.classes:
+            return OTHER
+        return period
+
+
+def _majority(votes: Sequence[int]) -> int:
+    """Most frequent class of ``votes`` (in seed order); ties go to the earliest seed's class."""
+    counts = Counter(votes)
+    best = max(counts.values())
+    return next(v for v in votes if counts[v] == best)
+
+
+def _line_decision(plan: _Plan, state: Mapping[int, Mapping[int, int]]) -> list[tuple]:
+    """Next runs of one line: ``[(k, seed position, role), ...]``.
+
+    ``state`` maps lattice point k -> {seed position: class} of its finished runs (every point in
+    it has all primary seeds).
+    """
+    ks = sorted(state)
+    cls = {k: _majority([state[k][s] for s in sorted(state[k])]) for k in ks}
+    n_primary = len(plan.seeds)
+    new = []
+    mids = set()
+    for a, b in zip(ks, ks[1:]):
+        if cls[a] != cls[b] and b - a > 1:
+            mids.add((a + b) // 2)
+    for m in sorted(mids):
+        new += [(m, s, "refine") for s in range(n_primary)]
+    if not plan.flicker_seeds:
+        return new
+    flicker = set()
+    # (a) isolated at the finest resolution: both lattice neighbours finished, both differ.
+    for k in ks:
+        if k - 1 in cls and k + 1 in cls and cls[k - 1] != cls[k] != cls[k + 1]:
+            flicker.add(k)
+    # (b) a non-monotone class sequence inside a coarse interval whose bisection is done.
+    coarse = plan.coarse()
+    for lo_k, hi_k in zip(coarse, coarse[1:]):
+        if any(lo_k < m < hi_k for m in mids):
+            continue
+        inside = [k for k in ks if lo_k <= k <= hi_k]
+        runs = [cls[k] for i, k in enumerate(inside) if i == 0 or cls[k] != cls[inside[i - 1]]]
+        if len(set(runs)) < len(runs):
+            for a, b in zip(inside, inside[1:]):
+                if cls[a] != cls[b]:
+                    flicker.update((a, b))
+    for k in sorted(flicker):
+        missing = [s for s in range(n_primary, len(plan.all_seeds)) if s not in state[k]]
+        new += [(k, s, "flicker") for s in missing]
+    return new
+
+
+def plan_rounds(plan: _Plan, finished: Mapping[int, int]) -> tuple[list[list[tuple]], bool]:
+    """Replay the refinement on ``finished`` (cartesian index -> class).
+
+    Returns ``(rounds, done)``: ``rounds[r]`` lists the runs ``(index, role)`` of round r, for
+    every round up to the first one with runs missing from ``finished`` (the one to run now);
+    ``done`` is True when the refinement needs nothing more (every listed run is finished and the
+    finished ones call for no more).
+    """
+    state: list[dict] = [{} for _ in range(plan.n_lines)]
+    current = [(plan.index(line, k, s), "coarse") for line in range(plan.n_lines)
+               for k in plan.coarse() for s in range(len(plan.seeds))]
+    rounds = []
+    while current:
+        rounds.append(current)
+        if any(i not in finished for i, _ in current):
+            return rounds, False
+        for i, _ in current:
+            line, k, s = plan.split(i)
+            state[line].setdefault(k, {})[s] = finished[i]
+        current = [(plan.index(line, k, s), role) for line in range(plan.n_lines)
+                   for k, s, role in _line_decision(plan, state[line])]
+    return rounds, True
+
+
+# ----------------------------------------------------------------------------- arguments
+def _fail(name: str, value, rule: str, fix: str) -> ConfigError:
+    return ConfigError(f"adaptive_sweep({name}={value!r}) is invalid: {rule}; {fix}.")
+
+
+def _number(name: str, value) -> float | int:
+    value = _python_scalar(value)
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise _fail(name, value, "it must be a finite number", f"give e.g. {name}=2.5")
+    return value
+
+
+def _multiple(x: float, unit: float) -> int | None:
+    """``x / unit`` if it is (to rounding) a whole number, else None."""
+    ratio = x / unit
+    whole = round(ratio)
+    return int(whole) if abs(ratio - whole) <= 1e-9 * max(1.0, abs(ratio)) else None
+
+
+def _seed_tuple(name: str, value, allow_empty: bool) -> tuple:
+    try:
+        seeds = tuple(_python_scalar(s) for s in value)
+    except TypeError:
+        raise _fail(name, value, "it must be a tuple of integer seeds",
+                    f"give e.g. {name}=(1,)") from None
+    if not seeds and not allow_empty:
+        raise _fail(name, value, "it needs at least one seed", f"give e.g. {name}=(1,)")
+    if any(isinstance(s, bool) or not isinstance(s, int) or s < 0 for s in seeds):
+        raise _fail(name, value, "every seed must be an integer >= 0", f"give e.g. {name}=(1,)")
+    if len(set(seeds)) != len(seeds):
+        raise _fail(name, value, "a seed is repeated", "give each seed once")
+    return seeds
+
+
+def _lattice(lo, hi, resolution) -> tuple:
+    n = _multiple(hi - lo, resolution)
+    integral = all(isinstance(v, int) for v in (lo, hi, resolution))
+    values = []
+    for k in range(n + 1):
+        v = lo + k * resolution
+        values.append(int(v) if integral else round(float(v), 12))
+    return tuple(values)
+
+
+def _check_arguments(base, along, lo, hi, coarse_step, resolution, seeds, flicker_seeds,
+                     classes, lines) -> tuple[_Plan, dict, dict]:
+    if not isinstance(base, SimulationConfig):
+        raise ConfigError(f"adaptive_sweep(base_config={base!r}) is invalid: it must be a"
+                          " SimulationConfig; give e.g. tg.SimulationConfig().")
+    if along not in _FIELDS or along == "seed":
+        raise _fail("along", along, "it must be a numeric SimulationConfig field other than"
+                    " seed", "give e.g. along='gamma'")
+    for key in lines:
+        if key == along:
+            raise ConfigError(f"adaptive_sweep got {key}=... as a line key and along={along!r}:"
+                              f" the along axis is set by lo, hi and resolution; remove"
+                              f" {key}=... (or choose another along).")
+        if key == "seed":
+            raise ConfigError("adaptive_sweep got seed=... as a line key: seeds are set by"
+                              " seeds=(...) (run at every point) and flicker_seeds=(...) (extra"
+                              " seeds where the class flickers); remove seed=....")
+        if key not in _FIELDS:
+            raise ConfigError(f"adaptive_sweep got unknown key {key}={lines[key]!r}: it is"
+                              " neither an adaptive_sweep option nor a SimulationConfig field;"
+                              " use one of"
+                              f" {[f for f in _FIELDS if f not in (along, 'seed')]} with a list"
+                              " of values (one line per combination).")
+    lo, hi = _number("lo", lo), _number("hi", hi)
+    resolution = _number("resolution", resolution)
+    if resolution <= 0:
+        raise _fail("resolution", resolution, "it must be > 0 (the finest step along"
+                    f" {along})", "give e.g. resolution=2.5")
+    if lo >= hi:
+        raise ConfigError(f"adaptive_sweep(lo={lo!r}, hi={hi!r}) is invalid: lo must be below"
+                          f" hi (the range of {along}); swap them or widen the range.")
+    n = _multiple(hi - lo, resolution)
+    if n is None:
+        below = lo + math.floor((hi - lo) / resolution) * resolution
+        raise _fail("hi", hi, f"hi - lo = {hi - lo:g} must be a whole number of resolution ="
+                    f" {resolution:g} steps, so the lattice lo + k * resolution ends at hi",
+                    f"use hi = {below:g} or {below + resolution:g}, or another resolution")
+    if coarse_step is None:
+        coarse_step = DEFAULT_COARSE_FACTOR * resolution
+    coarse_step = _number("coarse_step", coarse_step)
+    m = _multiple(coarse_step, resolution) if coarse_step > 0 else None
+    if m is None or m < 1:
+        lower = max(1, math.floor(coarse_step / resolution)) * resolution
+        raise _fail("coarse_step", coarse_step, f"it must be a positive whole multiple of"
+                    f" resolution = {resolution:g}, so the coarse points lie on the lattice"
+                    f" lo + k * resolution", f"use e.g. coarse_step={lower:g}"
+                    f" or {lower + resolution:g}")
+    seeds = _seed_tuple("seeds", seeds, allow_empty=False)
+    flicker_seeds = _seed_tuple("flicker_seeds", flicker_seeds, allow_empty=True)
+    common = sorted(set(seeds) & set(flicker_seeds))
+    if common:
+        raise _fail("flicker_seeds", flicker_seeds, f"seed(s) {common} are already in seeds ="
+                    f" {seeds}", "give flicker seeds that are not in seeds")
+    if classes is not None:
+        try:
+            classes = tuple(sorted({int(_python_scalar(c)) for c in classes}))
+            ok = classes and all(not isinstance(c, bool) and c >= 1 for c in classes)
+        except (TypeError, ValueError):
+            ok = False
+        if not ok:
+            raise _fail("classes", classes, "it must be None (every period its own class) or a"
+                        " non-empty tuple of periods >= 1", "give e.g. classes=(2, 3)")
+    lines = _check_grid(base, lines) if lines else {}
+    lattice = _lattice(lo, hi, resolution)
+    grid = dict(lines)
+    grid[along] = list(lattice)
+    grid["seed"] = list(seeds + flicker_seeds)
+    n_lines = math.prod(len(v) for v in lines.values()) if lines else 1
+    plan = _Plan(along, lattice, m, seeds, flicker_seeds, classes, n_lines)
+    adaptive = {"version": ADAPTIVE_VERSION, "along": along, "lo": lo, "hi": hi,
+                "resolution": resolution, "coarse_step": coarse_step, "seeds": list(seeds),
+                "flicker_seeds": list(flicker_seeds),
+                "classes": None if classes is None else list(classes),
+                "line_keys": list(lines)}
+    return plan, grid, adaptive
+
+
+def _plan_from_options(grid: Mapping, adaptive: Mapping) -> _Plan:
+    along = adaptive["along"]
+    lines = [k for k in grid if k not in (along, "seed")]
+    classes = adaptive.get("classes")
+    m = _multiple(adaptive["coarse_step"], adaptive["resolution"])
+    return _Plan(along, tuple(grid[along]), m, tuple(adaptive["seeds"]),
+                 tuple(adaptive["flicker_seeds"]),
+                 None if classes is None else tuple(classes),
+                 math.prod(len(grid[k]) for k in lines) if lines else 1)
+
+
+# ----------------------------------------------------------------------------- results
+@dataclasses.dataclass
+class AdaptiveResult(SweepResult):
+    """An adaptive sweep's table (a ``SweepResult`` of the full lattice grid holding only the
+    runs the refinement asked for) with the per-point majority classes.
+
+    ``rows`` has one row per run (point and seed): the line values, the ``along`` value,
+    ``seed``, ``index``, ``period``, ``T_mean``, the f_d/n fits, ..., ``adaptive_round`` and
+    ``adaptive_role``. ``grid`` is the full lattice grid; ``options["adaptive"]`` the adaptive
+    options.
+    """
+
+    @property
+    def adaptive(self) -> dict:
+        """The adaptive options (along, lo, hi, resolution, coarse_step, seeds, ...)."""
+        return self.options["adaptive"]
+
+    @property
+    def along(self) -> str:
+        return self.adaptive["along"]
+
+    @property
+    def line_keys(self) -> list[str]:
+        return [k for k in self.grid if k not in (self.along, "seed")]
+
+    @property
+    def n_runs(self) -> int:
+        """Simulations run (rows: one per point and seed) [-]."""
+        return len(self.rows)
+
+    @property
+    def _plan(self) -> _Plan:
+        return _plan_from_options(self.grid, self.adaptive)
+
+    def _finished(self) -> dict:
+        plan = self._plan
+        return {r["index"]: plan.label(r) for r in self.rows}
+
+    @property
+    def complete(self) -> bool:
+        """True when the refinement asks for no more runs (not: every lattice point ran)."""
+        return plan_rounds(self._plan, self._finished())[1]
+
+    @property
+    def pending(self) -> list[int]:
+        """Indices of the runs the current round still needs (empty when ``complete``)."""
+        finished = self._finished()
+        rounds, done = plan_rounds(self._plan, finished)
+        return [] if done else [i for i, _ in rounds[-1] if i not in finished]
+
+    def points(self) -> list[dict]:
+        """One entry per finished lattice point of every line, by line then ``along``.
+
+        Each is ``{line keys..., along: value, "class": majority class, "seed_classes":
+        {seed: class}, "seed_periods": {seed: period}, "indices": [run index, ...],
+        "flicker": True where extra seeds ran}``. Classes: the period, 0 for a failed run,
+        -1 for a period not in ``classes=``.
+        """
+        plan = self._plan
+        groups: dict = {}
+        for r in self.rows:
+            line, k, s = plan.split(r["index"])
+            groups.setdefault((line, k), []).append((s, r))
+        out = []
+        for _key, runs in sorted(groups.items(), key=lambda item: item[0]):
+            runs.sort(key=lambda t: t[0])
+            first = runs[0][1]
+            entry = {key: first[key] for key in self.line_keys}
+            entry[self.along] = first[self.along]
+            labels = [plan.label(r) for _, r in runs]
+            entry["class"] = _majority(labels)
+            entry["seed_classes"] = {r["seed"]: lab for (_, r), lab in zip(runs, labels)}
+            entry["seed_periods"] = {r["seed"]: int(r["period"]) for _, r in runs}
+            entry["indices"] = [r["index"] for _, r in runs]
+            entry["flicker"] = any(s >= len(plan.seeds) for s, _ in runs)
+            out.append(entry)
+        return out
+
+    @classmethod
+    def load(cls, path: str | os.PathLike) -> AdaptiveResult:
+        """Read an adaptive sweep's table (``ConfigError`` for a full-grid or any other file)."""
+        table = SweepResult.load(path)
+        if "adaptive" not in table.options:
+            raise ConfigError(f"{table.path}.npz is a full-grid tg.sweep table, not an adaptive"
+                              " sweep's (its options have no 'adaptive' entry): read it with"
+                              " tg.SweepResult.load.")
+        return cls(table.path, table.base_config, table.grid, table.options, table.rows)
+
+
+def band_edges(result: AdaptiveResult, line_key: str | None = None, period: int = 3,
+               where: Mapping | None = None) -> dict:
+    """Per line, where the majority class is ``period`` along the swept axis.
+
+    Parameters
+    ----------
+    result : AdaptiveResult
+    line_key : str or None
+        The line key that labels the lines (e.g. "frequency"); None: the only line key (or a
+        single line, labelled None).
+    period : int
+        The class of the band (2: doubling, 3: tripling, ...).
+    where : mapping or None
+        Fixed values (as in the table, laws as text) of the other line keys, required when
+        there are line keys besides ``line_key``.
+
+    Returns
+    -------
+    ``{line value: {"lower", "upper": lowest / highest along value of class ``period`` (NaN if
+    none), "bands": [(low, high), ...] the separate runs of that class along the line,
+    "lower_below": the finished point below ``lower`` (NaN at the range end, or none),
+    "upper_above": the one above ``upper``, "resolution": lattice step (the bracket width where
+    the neighbour is finished), "runs": runs of the line, "points": finished points}}``.
+    """
+    if not isinstance(result, AdaptiveResult):
+        raise ConfigError(f"band_edges(result={type(result).__name__}) is invalid: give the"
+                          " AdaptiveResult of adaptive_sweep (or AdaptiveResult.load(path)).")
+    keys = result.line_keys
+    if line_key is None:
+        if len(keys) > 1:
+            raise ConfigError(f"band_edges(line_key=None) is ambiguous: the lines have keys"
+                              f" {keys}; give line_key= one of them (and where= for the rest).")
+        line_key = keys[0] if keys else None
+    elif line_key not in keys:
+        raise ConfigError(f"band_edges(line_key={line_key!r}) is invalid: the lines of this"
+                          f" sweep have keys {keys}; give one of them.")
+    where = dict(where or {})
+    rest = [k for k in keys if k != line_key]
+    unknown = sorted(set(where) - set(rest))
+    missing = [k for k in rest if k not in where]
+    if unknown or missing:
+        raise ConfigError(f"band_edges(where={where!r}) is invalid: it must fix every line key"
+                          f" except line_key={line_key!r}, i.e. {rest}"
+                          + (f" (missing {missing})" if missing else "")
+                          + (f" (not line keys: {unknown})" if unknown else "") + ".")
+    classes = result.adaptive.get("classes")
+    if classes is not None and period not in classes:
+        raise ConfigError(f"band_edges(period={period!r}) is invalid: this sweep ran with"
+                          f" classes={tuple(classes)}, which lumps period {period} into"
+                          f" 'other', so its edges were not refined; give one of {classes}.")
+    along = result.along
+    points = [p for p in result.points() if all(p[k] == v for k, v in where.items())]
+    line_values = ([_column_value(v) for v in result.grid[line_key]] if line_key else [None])
+    out = {}
+    for lv in line_values:
+        pts = [p for p in points if line_key is None or p[line_key] == lv]
+        pts.sort(key=lambda p: p[along])
+        xs = [p[along] for p in pts]
+        hit = [p["class"] == period for p in pts]
+        bands = []
+        for i, h in enumerate(hit):
+            if h and (i == 0 or not hit[i - 1]):
+                start = i
+            if h and (i == len(hit) - 1 or not hit[i + 1]):
+                bands.append((xs[start], xs[i]))
+        runs = sum(len(p["indices"]) for p in pts)
+        entry = {"lower": math.nan, "upper": math.nan, "bands": bands,
+                 "lower_below": math.nan, "upper_above": math.nan,
+                 "resolution": result.adaptive["resolution"], "runs": runs, "points": len(pts)}
+        if bands:
+            first = xs.index(bands[0][0])
+            last = xs.index(bands[-1][1])
+            entry.update(lower=bands[0][0], upper=bands[-1][1],
+                         lower_below=xs[first - 1] if first > 0 else math.nan,
+                         upper_above=xs[last + 1] if last + 1 < len(xs) else math.nan)
+        out[lv] = entry
+    return out
+
+
+# ----------------------------------------------------------------------------- the sweep
+def adaptive_sweep(base_config: SimulationConfig, out: str | os.PathLike, *,
+                   along: str = "gamma", lo: float = 5.0, hi: float = 40.0,
+                   coarse_step: float | None = None, resolution: float = 2.5,
+                   seeds: Sequence[int] = (1,), flicker_seeds: Sequence[int] = (2, 3),
+                   classes: Sequence[int] | None = None, batch_size: int | None = None,
+                   progress: bool | Callable | None = None, executor=None,
+                   runner: Callable | None = None, transient: float | None = None,
+                   criterion: Mapping | None = None, height_stride: int | None = None,
+                   n_compartments: int = 50, **lines) -> AdaptiveResult:
+    """Find where the period class changes along ``along`` on every line; resumable.
+
+    Parameters
+    ----------
+    base_config : SimulationConfig
+        Every field not swept (``duration`` included).
+    out : path
+        Output stem (``<out>.npz``, ``.csv``, ``.points/``, ``.lock``), as for ``tg.sweep``. An
+        adaptive sweep there with the same arguments is resumed.
+    along : str
+        The swept SimulationConfig field (default "gamma").
+    lo, hi : float
+        Range of ``along``; ``hi - lo`` must be a whole number of ``resolution`` steps.
+    coarse_step : float or None
+        Step of the first, coarse grid, a whole multiple of ``resolution``; None:
+        ``DEFAULT_COARSE_FACTOR * resolution``. A band narrower than the coarse step can fall
+        between two coarse points of the same class and go unseen.
+    resolution : float
+        The lattice step: the refinement stops when neighbours of different classes are this far
+        apart; every point is ``lo + k * resolution``.
+    seeds : tuple of int
+        Seeds run at every point (majority class over them).
+    flicker_seeds : tuple of int
+        Extra seeds run where the class flickers (see the module docstring); () to switch off.
+    classes : tuple of int or None
+        None: every period (and 0 for a failed run) is its own class. A tuple of periods, e.g.
+        (2, 3): only those are told apart, every other outcome is one class (-1).
+    batch_size, progress, executor, transient, criterion, height_stride, n_compartments
+        As for ``tg.sweep``. A progress callable gets ``(done, total, elapsed_s, eta_s)`` with
+        ``total`` = the runs known so far (it grows with every round).
+    runner : callable or None
+        ``runner(configs, transient=, criterion=, height_stride=, n_compartments=)`` returning
+        one ``{"row": {...}, "series": {...}}`` per config, as ``sweep.run_batch`` (the
+        default) does; ``row`` needs at least ``status`` and ``period``. With an executor it is
+        submitted with the configs as dicts. Tests and replays inject a fake one.
+    **lines
+        The other SimulationConfig fields, each a 1-D list of values (every combination is one
+        line), e.g. ``frequency=[30.0, 50.0, 70.0]``.
+
+    Returns
+    -------
+    AdaptiveResult (also ``AdaptiveResult.load(out)``); ``band_edges(result, ...)`` reads the
+    band edges from it.
+
+    Raises
+    ------
+    ConfigError
+        Invalid arguments (naming the parameter, its value, the rule and a fix); a different
+        sweep (or a full-grid sweep) already in ``out``; another sweep running into ``out``.
+    """
+    plan, grid, adaptive = _check_arguments(base_config, along, lo, hi, coarse_step,
+                                            resolution, seeds, flicker_seeds, classes, lines)
+    criterion = {k: _python_scalar(v) for k, v in dict(criterion or {}).items()}
+    criterion.setdefault("max_period", 4)
+    for key, value in criterion.items():
+        if isinstance(value, float) and not math.isfinite(value):
+            raise _fail("criterion", {key: value}, "the table stores its options as strict"
+                        " JSON, which has no NaN or infinity", "give a finite number")
+    if transient is not None and (isinstance(transient, bool)
+                                  or not isinstance(transient, (int, float)) or transient < 0):
+        raise _fail("transient", transient, "it must be None or a time >= 0 [s]",
+                    "give e.g. transient=0.5")
+    if batch_size is None:
+        batch_size = os.cpu_count() or 1
+    if isinstance(batch_size, bool) or not isinstance(batch_size, int) or batch_size < 1:
+        raise _fail("batch_size", batch_size, "it must be an integer >= 1 (systems per engine)",
+                    "give e.g. batch_size=2, or None for the number of CPU cores")
+    if height_stride is not None and (not isinstance(height_stride, int) or height_stride < 1):
+        raise _fail("height_stride", height_stride, "it must be None or an integer >= 1",
+                    "give e.g. height_stride=25")
+    if runner is not None and not callable(runner):
+        raise _fail("runner", runner, "it must be a callable like sweep.run_batch",
+                    "give a function, or None for sweep.run_batch")
+    task_options = {"transient": transient, "criterion": criterion,
+                    "height_stride": height_stride, "n_compartments": int(n_compartments)}
+    options = dict(task_options, adaptive=adaptive)
+    stem = _stem(out)
+    meta = json.loads(_dumps(_meta(base_config, grid, options)))
+    digest = _hash(meta)
+
+    # Build (and so validate) the config of every lattice point before anything runs.
+    from .analysis.steady import default_transient
+
+    configs: dict[int, SimulationConfig] = {}
+    n_seeds = len(plan.all_seeds)
+    for line in range(plan.n_lines):
+        for k in range(plan.n_k):
+            for s in range(n_seeds):
+                index = plan.index(line, k, s)
+                values = _point_values(grid, index)
+                try:
+                    c = base_config.replace(**values)
+                except ConfigError as err:
+                    raise ConfigError(f"adaptive_sweep point {index} ({values}): {err}") from None
+                skip = default_transient(c.frequency) if transient is None else transient
+                if skip >= c.duration:
+                    raise ConfigError(f"adaptive_sweep point {index} ({values}): transient"
+                                      f" {skip:g} s is not shorter than duration"
+                                      f" {c.duration:g} s, so nothing is left to analyse. Use a"
+                                      " longer duration or pass a shorter transient=.")
+                configs[index] = c
+
+    lock = _lock(stem)
+    try:
+        return _run_locked(stem, meta, digest, grid, plan, configs, batch_size, progress,
+                           executor, runner or run_batch, task_options)
+    finally:
+        lock.release()
+
+
+def _run_locked(stem, meta, digest, grid, plan, configs, batch_size, progress, executor,
+                runner, task_options) -> AdaptiveResult:
+    """The body of ``adaptive_sweep`` once it holds ``<stem>.lock``."""
+    _remove_stale_temporaries(stem)
+    rows: list[dict] = []
+    exists = os.path.exists(stem + ".npz")
+    if exists:
+        try:
+            old, rows = _read_table(stem)
+        except ConfigError as err:
+            raise ConfigError(f"adaptive_sweep(out={stem!r}) cannot resume: {err} Use another"
+                              " out path.") from None
+        if "adaptive" not in old.get("options", {}):
+            raise ConfigError(f"adaptive_sweep(out={stem!r}): {stem}.npz holds a full-grid"
+                              " tg.sweep table, and resuming would mix it with adaptive runs."
+                              " Use another out path for the adaptive sweep.")
+        _check_resume(stem, meta, old)
+    else:
+        _write_tables(stem, meta, digest, rows)
+    finished = {r["index"]: plan.label(r) for r in rows}
+
+    from .driver import _geometry_key
+
+    while True:
+        rounds, done = plan_rounds(plan, finished)
+        if done:
+            break
+        number = len(rounds) - 1
+        pending = [(i, role) for i, role in rounds[-1] if i not in finished]
+        groups: dict = {}
+        for i, role in pending:
+            groups.setdefault(_geometry_key(configs[i]), []).append((i, role))
+        batches = [members[j:j + batch_size] for members in groups.values()
+                   for j in range(0, len(members), batch_size)]
+        known = len(finished) + len(pending)
+        with progress_bar(known, progress, unit="run", desc=f"adaptive round {number}",
+                          initial=len(finished)) as bar:
+            bar.update_to(len(finished))
+
+            def finish(batch, records, number=number, bar=bar):
+                if len(records) != len(batch):
+                    raise ConfigError(f"adaptive_sweep: the runner returned {len(records)}"
+                                      f" records for {len(batch)} configs; it must return one"
+                                      " per config, in order.")
+                for (i, role), rec in zip(batch, records):
+                    _write_series(stem, i, configs[i], rec.get("series", {}))
+                    row = {"index": i}
+                    row.update({k: _column_value(v) for k, v in _point_values(grid, i).items()})
+                    row.update(rec["row"])
+                    row.update(adaptive_round=number, adaptive_role=role)
+                    rows.append(row)
+                    finished[i] = plan.label(row)
+                _write_tables(stem, meta, digest, rows)
+                bar.update_to(len(finished))
+
+            if executor is None:
+                for batch in batches:
+                    finish(batch, runner([configs[i] for i, _ in batch], **task_options))
+            else:
+                futures = [(batch, executor.submit(runner, [configs[i].to_dict()
+                                                            for i, _ in batch],
+                                                   **task_options)) for batch in batches]
+                while futures:
+                    waiting = []
+                    for batch, fut in futures:
+                        if fut.done():
+                            finish(batch, fut.result())
+                        else:
+                            waiting.append((batch, fut))
+                    futures = waiting
+                    if futures:
+                        _time.sleep(0.05)
+    return AdaptiveResult.load(stem)
+
+
+def grid_runs(result: AdaptiveResult) -> int:
+    """Runs a full grid of the same lattice would take with the primary seeds [-]."""
+    plan = result._plan
+    return plan.n_lines * plan.n_k * len(plan.seeds)
+

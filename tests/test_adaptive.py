@@ -1,0 +1,364 @@
+"""Adaptive sweeps: band edges found by bisection, run counts, flicker seeds, resume, errors.
+
+Every test but the last injects a fake runner (the class of each point is a known function, so
+edges and run counts are exact); the last runs one tiny real batch of two systems through the
+default runner (``sweep.run_batch``), the kernel shape of tests/test_sweep.py.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures
+import importlib
+import math
+
+import filelock
+import numpy as np
+import pytest
+
+import taichi_grains as tg
+from taichi_grains.adaptive import AdaptiveResult, band_edges, grid_runs, plan_rounds
+from taichi_grains.sweep import SWEEP_KIND, SweepResult
+
+sweep_module = importlib.import_module("taichi_grains.sweep")
+
+D = 0.8e-3
+# The configs are only built and validated, never simulated (the fake runner answers).
+BASE = tg.SimulationConfig(n_particles=60, width=40 * D, duration=0.3)
+RANGE = {"lo": 5.0, "hi": 40.0, "resolution": 2.5, "transient": 0.1}
+GAMMAS = [5.0 + 2.5 * k for k in range(15)]
+
+
+def bands_truth(frequency, gamma, seed):
+    """Period 3 for 17.5 <= Gamma <= 25 at 70 Hz, none at 30 Hz, two bands at 50 Hz."""
+    if frequency == 70.0 and 17.5 <= gamma <= 25.0:
+        return 3
+    if frequency == 50.0 and (10.0 <= gamma <= 15.0 or 30.0 <= gamma <= 35.0):
+        return 3
+    return 1
+
+
+class FakeRunner:
+    """Answers ``run_batch``'s contract from ``truth(frequency, gamma, seed) -> period``; logs
+    every run and can raise at its ``fail_at``-th batch (1-based) to stand for a kill."""
+
+    def __init__(self, truth=bands_truth, fail_at=None):
+        self.truth, self.fail_at = truth, fail_at
+        self.batches: list[list[tuple]] = []
+
+    def __call__(self, configs, **options):
+        assert set(options) == {"transient", "criterion", "height_stride", "n_compartments"}
+        configs = [c if isinstance(c, tg.SimulationConfig) else tg.SimulationConfig.from_dict(c)
+                   for c in configs]
+        if self.fail_at is not None and len(self.batches) + 1 == self.fail_at:
+            raise RuntimeError("killed")
+        keys = [(c.frequency, c.gamma, c.seed) for c in configs]
+        self.batches.append(keys)
+        records = []
+        for c in configs:
+            period = self.truth(c.frequency, c.gamma, c.seed)
+            row = {"status": 0, "message": "", "period": period,
+                   "T_mean": math.nan if period == 3 else 0.1 * c.gamma,
+                   "fd3_snr": 20.0 if period == 3 else 1.0, "fd3_passed": period == 3}
+            records.append({"row": row, "series": {"zcm": np.full(4, c.gamma)}})
+        return records
+
+    @property
+    def runs(self) -> list[tuple]:
+        return [k for batch in self.batches for k in batch]
+
+
+def _run(out, runner, **kw):
+    args = dict(RANGE, frequency=[30.0, 50.0, 70.0], coarse_step=10.0, batch_size=4,
+                progress=False, runner=runner)
+    args.update(kw)
+    return tg.adaptive_sweep(BASE, out, **args)
+
+
+def _gammas(result, frequency):
+    return sorted({r["gamma"] for r in result.rows if r["frequency"] == frequency})
+
+
+def test_band_edges_and_run_count(tmp_path):
+    runner = FakeRunner()
+    result = _run(tmp_path / "a", runner)
+    edges = band_edges(result, "frequency", period=3)
+    # Deterministic classes: the edges are exact (the truth within +-0 of the lattice).
+    assert edges[70.0]["lower"] == 17.5 and edges[70.0]["upper"] == 25.0
+    assert edges[70.0]["bands"] == [(17.5, 25.0)]
+    assert (edges[70.0]["lower_below"], edges[70.0]["upper_above"]) == (15.0, 27.5)
+    assert edges[70.0]["resolution"] == 2.5
+    assert edges[50.0]["bands"] == [(10.0, 15.0), (30.0, 35.0)]
+    assert math.isnan(edges[30.0]["lower"]) and edges[30.0]["bands"] == []
+    # Coarse points k = 0, 4, 8, 12, 14 (5, 15, 25, 35, 40); each edge inside a coarse interval
+    # of 4 lattice steps costs 2 bisections, the one in the last interval (2 steps) 1.
+    assert _gammas(result, 30.0) == [5.0, 15.0, 25.0, 35.0, 40.0]
+    assert _gammas(result, 70.0) == [5.0, 15.0, 17.5, 20.0, 25.0, 27.5, 30.0, 35.0, 40.0]
+    assert _gammas(result, 50.0) == [5.0, 7.5, 10.0, 15.0, 17.5, 20.0, 25.0, 27.5, 30.0, 35.0,
+                                     37.5, 40.0]
+    assert {f: e["runs"] for f, e in edges.items()} == {30.0: 5, 50.0: 12, 70.0: 9}
+    assert result.n_runs == 26 and grid_runs(result) == 45
+    # No point ran twice; no flicker seed ran (no point flickers); three rounds.
+    assert len(runner.runs) == len(set(runner.runs)) == 26
+    assert {seed for _, _, seed in runner.runs} == {1}
+    assert sorted({r["adaptive_round"] for r in result.rows}) == [0, 1, 2]
+    # Round 0 is the 15 coarse points of all lines together: batches of 4, 4, 4, 3.
+    assert [len(b) for b in runner.batches[:4]] == [4, 4, 4, 3]
+    assert result.complete and result.pending == []
+
+
+def test_odd_coarse_intervals_bisect_at_the_lower_middle(tmp_path):
+    # coarse_step 7.5 = 3 lattice steps: coarse 5, 12.5, 20, 27.5, 35, 40 (1, 1, 3, 1, 1, 1).
+    # (12.5, 20) -> 15 (k = (3 + 6) // 2 = 4) -> 1, then 17.5 -> 3; (20, 27.5) -> 22.5 -> 3,
+    # then 25 -> 3: 6 + 4 runs over three rounds.
+    runner = FakeRunner()
+    result = _run(tmp_path / "odd", runner, frequency=[70.0], coarse_step=7.5)
+    assert [sorted(g for _, g, _ in b) for b in runner.batches] == [
+        [5.0, 12.5, 20.0, 27.5], [35.0, 40.0], [15.0, 22.5], [17.5, 25.0]]
+    assert band_edges(result, "frequency")[70.0]["bands"] == [(17.5, 25.0)]
+    assert result.n_runs == 10
+
+
+def test_table_is_a_sweep_table_on_the_full_lattice(tmp_path):
+    result = _run(tmp_path / "t", FakeRunner())
+    with np.load(str(tmp_path / "t.npz")) as data:
+        assert str(data["kind"]) == SWEEP_KIND
+    table = SweepResult.load(tmp_path / "t.csv")
+    assert table.rows == result.rows and not table.complete  # a partial full-lattice grid
+    assert table.grid["gamma"] == GAMMAS and table.grid["seed"] == [1, 2, 3]
+    assert list(table.grid) == ["frequency", "gamma", "seed"]
+    for r in result.rows:
+        assert r["gamma"] in GAMMAS  # every point on the lattice lo + k * resolution
+        assert result.config(r["index"]) == BASE.replace(frequency=r["frequency"],
+                                                         gamma=r["gamma"], seed=r["seed"])
+        np.testing.assert_array_equal(result.series(r["index"])["zcm"], np.full(4, r["gamma"]))
+        assert r["adaptive_role"] in ("coarse", "refine")
+    assert (tmp_path / "t.csv").read_text().startswith(f"# taichi_grains sweep, kind {SWEEP_KIND}")
+    assert AdaptiveResult.load(tmp_path / "t").rows == result.rows
+
+
+def _flicker_truth(frequency, gamma, seed):
+    # 70 Hz, the band 17.5-25 with three flickers: Gamma = 20 is period 1 for seed 1 only (the
+    # band wins 2:1), Gamma = 35 period 3 for seeds 1 and 3 (it stays, 2:1), Gamma = 10 period 3
+    # for seed 1 only (period 1 wins 2:1).
+    if frequency != 70.0:
+        return 1
+    if gamma == 20.0:
+        return 1 if seed == 1 else 3
+    if gamma == 35.0:
+        return 3 if seed in (1, 3) else 1
+    if gamma == 10.0:
+        return 3 if seed == 1 else 1
+    return 3 if 17.5 <= gamma <= 25.0 else 1
+
+
+def test_flickering_points_get_extra_seeds_and_the_majority_wins(tmp_path):
+    runner = FakeRunner(_flicker_truth)
+    result = _run(tmp_path / "f", runner, frequency=[70.0], coarse_step=2.5)
+    points = {p["gamma"]: p for p in result.points()}
+    # Isolated for seed 1 at the finest resolution (both neighbours differ): 10, 17.5 (seed 1
+    # sees 15 -> 1, 17.5 -> 3, 20 -> 1), 20 and 35.
+    flickered = sorted(g for g, p in points.items() if p["flicker"])
+    assert flickered == [10.0, 17.5, 20.0, 35.0]
+    assert points[17.5]["seed_classes"] == {1: 3, 2: 3, 3: 3}
+    assert points[20.0]["seed_classes"] == {1: 1, 2: 3, 3: 3} and points[20.0]["class"] == 3
+    assert points[10.0]["seed_classes"] == {1: 3, 2: 1, 3: 1} and points[10.0]["class"] == 1
+    assert points[35.0]["seed_classes"] == {1: 3, 2: 1, 3: 3} and points[35.0]["class"] == 3
+    assert points[25.0]["seed_classes"] == {1: 3}
+    edges = band_edges(result, "frequency")[70.0]
+    assert edges["bands"] == [(17.5, 25.0), (35.0, 35.0)]
+    assert result.n_runs == 15 + 4 * 2 == len(set(runner.runs)) == len(runner.runs)
+    assert {r["adaptive_role"] for r in result.rows if r["seed"] != 1} == {"flicker"}
+
+
+def test_non_monotone_bracket_gets_extra_seeds(tmp_path):
+    # Coarse 5 (p1) and 15 (p3); the bisection finds 10 -> p2, 7.5 -> p1, 12.5 -> p1: the
+    # sequence 1 1 2 1 3 inside one coarse interval is not monotone, so every point at a class
+    # change there (7.5, 10, 12.5, 15) gets the flicker seeds. They say 10 is period 1.
+    def truth(frequency, gamma, seed):
+        if gamma == 10.0:
+            return 2 if seed == 1 else 1
+        return 3 if gamma >= 15.0 else 1
+
+    runner = FakeRunner(truth)
+    result = _run(tmp_path / "m", runner, frequency=[70.0], lo=5.0, hi=25.0, coarse_step=10.0)
+    points = {p["gamma"]: p for p in result.points()}
+    assert sorted(g for g, p in points.items() if p["flicker"]) == [7.5, 10.0, 12.5, 15.0]
+    assert points[10.0]["class"] == 1
+    assert band_edges(result, "frequency")[70.0]["lower"] == 15.0
+    assert math.isnan(band_edges(result, "frequency", period=2)[70.0]["lower"])
+    assert result.n_runs == 3 + 3 + 4 * 2 == len(set(runner.runs)) == len(runner.runs)
+
+
+def test_without_flicker_seeds_the_primary_class_stands(tmp_path):
+    result = _run(tmp_path / "n", FakeRunner(_flicker_truth), frequency=[70.0],
+                  coarse_step=2.5, flicker_seeds=())
+    assert result.n_runs == 15
+    assert band_edges(result, "frequency")[70.0]["bands"] == [(10.0, 10.0), (17.5, 17.5),
+                                                            (22.5, 25.0), (35.0, 35.0)]
+
+
+@pytest.mark.parametrize("fail_at", [1, 3, 5, 6, 8])
+def test_resume_after_interruption_runs_every_point_once(tmp_path, fail_at):
+    reference = _run(tmp_path / "ref", FakeRunner())
+    first = FakeRunner(fail_at=fail_at)
+    out = tmp_path / "killed"
+    with pytest.raises(RuntimeError, match="killed"):
+        _run(out, first)
+    partial = AdaptiveResult.load(out)
+    assert len(partial.rows) == len(first.runs) and not partial.complete
+    assert len(partial.pending) > 0
+    second = FakeRunner()
+    resumed = _run(out, second)
+    # The rows finished before the interruption stay as they were; nothing ran twice.
+    assert all(r in resumed.rows for r in partial.rows)
+    assert not set(first.runs) & set(second.runs)
+    assert len(first.runs) + len(second.runs) == reference.n_runs
+    # Same final table as the uninterrupted sweep (rounds and roles included).
+    assert resumed.rows == reference.rows
+    # A finished sweep resumes without running anything.
+    third = FakeRunner()
+    assert _run(out, third).rows == reference.rows and third.runs == []
+
+
+def test_interrupted_inside_a_refinement_round_resumes_that_round(tmp_path):
+    # Batches 1-4 are round 0 (15 points, batches of 4); batch 6 is in round 1.
+    first = FakeRunner(fail_at=6)
+    with pytest.raises(RuntimeError):
+        _run(tmp_path / "r", first)
+    partial = AdaptiveResult.load(tmp_path / "r")
+    assert len(partial.rows) == 19
+    rounds, done = plan_rounds(partial._plan, partial._finished())
+    assert not done and len(rounds) == 2  # round 1 is the one with missing runs
+    assert len(partial.pending) == 2
+    second = FakeRunner()
+    result = _run(tmp_path / "r", second)
+    # It first finishes round 1 (the 2 runs left), then runs round 2 (5 runs).
+    assert [len(b) for b in second.batches] == [2, 4, 1]
+    assert {r["adaptive_round"] for r in result.rows
+            if (r["frequency"], r["gamma"], r["seed"]) in second.runs[:2]} == {1}
+
+
+def test_executor_gives_the_same_table(tmp_path):
+    reference = _run(tmp_path / "ref", FakeRunner())
+    with concurrent.futures.ThreadPoolExecutor(max_workers=2) as pool:
+        result = _run(tmp_path / "pool", FakeRunner(), executor=pool)
+    assert result.rows == reference.rows
+
+
+def test_progress_callable_counts_runs(tmp_path):
+    calls = []
+    result = _run(tmp_path / "p", FakeRunner(), progress=lambda *a: calls.append(a))
+    assert calls[-1][0] == calls[-1][1] == result.n_runs
+    totals = [c[1] for c in calls]
+    assert totals == sorted(totals) and totals[0] == 15
+
+
+def test_classes_lump_other_periods(tmp_path):
+    # Period 4 at 30-40 is not told apart from period 1 with classes=(3,): no bisection there.
+    def truth(frequency, gamma, seed):
+        return 4 if gamma >= 30.0 else bands_truth(70.0, gamma, seed)
+
+    all_classes = _run(tmp_path / "all", FakeRunner(truth), frequency=[70.0])
+    lumped = _run(tmp_path / "lumped", FakeRunner(truth), frequency=[70.0], classes=(3,))
+    assert band_edges(lumped, "frequency")[70.0]["bands"] == [(17.5, 25.0)]
+    assert lumped.n_runs == 9 and all_classes.n_runs == 11
+    with pytest.raises(tg.ConfigError, match=r"period=2.*classes=\(3,\).*give one of \[3\]"):
+        band_edges(lumped, "frequency", period=2)
+
+
+def test_lock_is_held_and_released(tmp_path):
+    out = tmp_path / "busy"
+    with filelock.FileLock(str(out) + ".lock", timeout=0):
+        with pytest.raises(tg.ConfigError, match=r"another sweep is running into .*busy\.npz"):
+            _run(out, FakeRunner())
+    assert not (tmp_path / "busy.npz").exists()
+    _run(out, FakeRunner())
+    with filelock.FileLock(str(out) + ".lock", timeout=0):
+        pass
+
+
+def test_wrong_files_and_other_sweeps_are_refused(tmp_path, monkeypatch):
+    text = tmp_path / "text.npz"
+    text.write_text("not a table")
+    with pytest.raises(tg.ConfigError, match=r"cannot resume: .*text\.npz is not an \.npz"):
+        _run(tmp_path / "text", FakeRunner())
+    # A full-grid tg.sweep table (written here with a fake run_batch) is not resumed, and
+    # tg.sweep does not resume an adaptive table.
+    fake = FakeRunner()
+    monkeypatch.setattr(sweep_module, "run_batch", fake)
+    full = tg.sweep(BASE, out=tmp_path / "full", progress=False, transient=0.1,
+                    frequency=[70.0], gamma=[5.0, 10.0])
+    assert len(full.rows) == 2
+    with pytest.raises(tg.ConfigError, match=r"full-grid tg\.sweep table.*another out path"):
+        _run(tmp_path / "full", FakeRunner())
+    with pytest.raises(tg.ConfigError, match=r"not an adaptive sweep's.*SweepResult\.load"):
+        AdaptiveResult.load(tmp_path / "full")
+    adaptive = _run(tmp_path / "ad", FakeRunner(), frequency=[70.0])
+    with pytest.raises(tg.ConfigError, match=r"already holds a different sweep.*option adaptive"):
+        tg.sweep(BASE, out=adaptive.path, progress=False, transient=0.1, frequency=[70.0],
+                 gamma=GAMMAS, seed=[1, 2, 3])
+    # Changed refinement options are refused too (the finished points were chosen by others).
+    with pytest.raises(tg.ConfigError, match=r"already holds a different sweep.*option adaptive"
+                                             r".*'coarse_step': 10\.0.*'coarse_step': 5\.0"):
+        _run(adaptive.path, FakeRunner(), frequency=[70.0], coarse_step=5.0)
+    with pytest.raises(tg.ConfigError, match=r"band_edges\(result=SweepResult\)"):
+        band_edges(full, "frequency")
+
+
+@pytest.mark.parametrize("changes, pattern", [
+    ({"lo": 40.0, "hi": 5.0}, r"lo=40\.0, hi=5\.0\) is invalid: lo must be below hi.*swap"),
+    ({"lo": 5.0, "hi": 5.0}, r"lo=5\.0, hi=5\.0\) is invalid: lo must be below hi"),
+    ({"resolution": 0.0}, r"resolution=0\.0\) is invalid: it must be > 0.*resolution=2\.5"),
+    ({"resolution": -2.5}, r"resolution=-2\.5\) is invalid: it must be > 0"),
+    ({"resolution": math.nan}, r"resolution=nan\) is invalid: it must be a finite number"),
+    ({"coarse_step": 6.0}, r"coarse_step=6\.0\) is invalid: it must be a positive whole"
+                           r" multiple of resolution = 2\.5.*use e\.g\. coarse_step=5 or 7\.5"),
+    ({"coarse_step": 0.0}, r"coarse_step=0\.0\) is invalid: it must be a positive whole"),
+    ({"hi": 41.0}, r"hi=41\.0\) is invalid: hi - lo = 36 must be a whole number of resolution"
+                   r" = 2\.5 steps.*use hi = 40 or 42\.5"),
+    ({"frequnecy": [70.0]}, r"unknown key frequnecy=\[70\.0\].*SimulationConfig field.*"
+                            r"'frequency'"),
+    ({"gamma": [10.0]}, r"gamma=\.\.\. as a line key and along='gamma'.*remove gamma"),
+    ({"seed": [1, 2]}, r"seed=\.\.\. as a line key.*seeds=\(\.\.\.\).*remove seed"),
+    ({"along": "colour"}, r"along='colour'\) is invalid: it must be a numeric SimulationConfig"
+                          r" field.*along='gamma'"),
+    ({"seeds": ()}, r"seeds=\(\)\) is invalid: it needs at least one seed.*seeds=\(1,\)"),
+    ({"seeds": (1, -1)}, r"seeds=\(1, -1\)\) is invalid: every seed must be an integer >= 0"),
+    ({"flicker_seeds": (1, 2)}, r"flicker_seeds=\(1, 2\)\) is invalid: seed\(s\) \[1\] are"
+                                r" already in seeds = \(1,\).*not in seeds"),
+    ({"classes": ()}, r"classes=\(\)\) is invalid: it must be None.*classes=\(2, 3\)"),
+    ({"batch_size": 0}, r"batch_size=0\) is invalid: it must be an integer >= 1"),
+    ({"runner": 3}, r"runner=3\) is invalid: it must be a callable"),
+    ({"frequency": [70.0, 70.0]}, r"frequency has repeated values"),
+])
+def test_bad_arguments_name_parameter_value_rule_and_fix(tmp_path, changes, pattern):
+    runner, changes = FakeRunner(), dict(changes)
+    with pytest.raises(tg.ConfigError, match=pattern):
+        _run(tmp_path / "bad", changes.pop("runner", runner), **changes)
+    assert runner.runs == [] and not list(tmp_path.iterdir())
+
+
+def test_band_edges_needs_the_other_line_keys_fixed(tmp_path):
+    result = _run(tmp_path / "two", FakeRunner(), frequency=[50.0, 70.0], n_particles=[50, 60])
+    with pytest.raises(tg.ConfigError, match=r"line_key=None\) is ambiguous.*\['frequency',"
+                                             r" 'n_particles'\]"):
+        band_edges(result)
+    with pytest.raises(tg.ConfigError, match=r"where=\{\}\) is invalid.*missing \['n_particles'\]"):
+        band_edges(result, "frequency")
+    edges = band_edges(result, "frequency", where={"n_particles": 60})
+    assert edges[70.0]["bands"] == [(17.5, 25.0)] and edges[50.0]["lower"] == 10.0
+    assert result.line_keys == ["frequency", "n_particles"]
+
+
+def test_one_tiny_real_batch_through_run_batch(tmp_path):
+    """The default runner: two real 0.3 s systems (N = 60) in one batch, both lattice points
+    coarse, no refinement possible (they are one step apart)."""
+    result = tg.adaptive_sweep(BASE, tmp_path / "real", lo=10.0, hi=20.0, resolution=10.0,
+                               coarse_step=10.0, flicker_seeds=(), frequency=[50.0],
+                               batch_size=2, transient=0.1, progress=False)
+    assert result.complete and result.n_runs == 2
+    assert [r["gamma"] for r in result.rows] == [10.0, 20.0]
+    for r in result.rows:
+        assert r["status"] == 0 and r["period"] >= 1 and "fd3_snr" in r
+    index = result.rows[0]["index"]
+    assert result.series(index)["zcm"].shape == (result.config(index).n_frames,)
