@@ -84,7 +84,10 @@ def estimate_seconds(configs, us_per_step: float, cores: int) -> float:
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--quick", action="store_true", help="2 x 3 points, N = 100, 0.5 s")
-    parser.add_argument("--out", default="renders", help="output folder")
+    parser.add_argument("--out", default=None,
+                        help="output folder (default renders/, or renders/quick/ with --quick)")
+    parser.add_argument("--model", choices=("stated", "closure"), default="stated",
+                        help="the paper's stated model or the closure (SimulationConfig.paper)")
     parser.add_argument("--batch-size", type=int, default=None,
                         help="systems per engine (default: CPU cores)")
     parser.add_argument("--dask", default=None, help="dask.distributed scheduler address")
@@ -96,13 +99,17 @@ def main(argv=None) -> int:
     parser.add_argument("--name", default=None, help="output name (default fig3_stability)")
     args = parser.parse_args(argv)
 
+    args.out = args.out or ("renders/quick" if args.quick else "renders")
+    model = "" if args.model == "stated" else f"_{args.model}"
     if args.quick:
-        base = tg.SimulationConfig(n_particles=100, width=50 * D, duration=0.5)
-        grid, transient, name = QUICK, 0.2, "fig3_stability_quick"
+        base = tg.SimulationConfig.paper("wet", args.model, n_particles=100, width=50 * D,
+                                         duration=0.5)
+        grid, transient, name = QUICK, 0.2, "fig3_stability_quick" + model
         model_gammas = np.arange(5.0, 40.01, 5.0)
     else:
-        base = tg.SimulationConfig()  # the paper's wet scene: N = 700, 200 d x 14 d, 7 s
-        grid, transient, name = FULL, None, "fig3_stability"
+        # The paper's wet scene: N = 700, 200 d x 14 d, 7 s.
+        base = tg.SimulationConfig.paper("wet", args.model)
+        grid, transient, name = FULL, None, "fig3_stability" + model
         model_gammas = np.arange(5.0, 40.01, 1.0)
     grid = {"frequency": args.frequency or grid["frequency"], "gamma": args.gamma or grid["gamma"]}
     name = args.name or name
@@ -143,7 +150,8 @@ def main(argv=None) -> int:
     fs = np.linspace(min(grid["frequency"]), max(grid["frequency"]), 50)
     lid = {"frequency": fs, "gamma": [lid_touch_estimate(f, h) - 1.0 for f in fs]}
     fig = stability_diagram(result.rows, model=model, lid_touch=lid,
-                            title=f"wet, N = {base.n_particles}, {base.duration:g} s;"
+                            title=f"wet, {args.model} model, N = {base.n_particles},"
+                                  f" {base.duration:g} s;"
                                   f" single particle h = {h / D:.2f} d")
     save_figure(fig, out + ".png", sources=base, labels=["base config"],
                 extra={"sweep": out + ".npz", "grid": grid, "single_particle_h": h})

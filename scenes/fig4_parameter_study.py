@@ -24,6 +24,7 @@ values per panel (20 points, < 60 s). Outputs: ``fig4_<panel>[_quick].csv/.npz``
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 import os
 import sys
@@ -37,23 +38,28 @@ from taichi_grains.sweep import period_bands
 D = 0.8e-3
 
 
-def panel_specs(quick: bool) -> dict:
+def panel_specs(quick: bool, model: str = "stated") -> dict:
+    """The panels' grids; the laws are those of ``model`` (SimulationConfig.paper)."""
+    dry = tg.SimulationConfig.paper("dry", model).restitution
+    wet = tg.SimulationConfig.paper("wet", model).restitution
+
+    def wet_with(**changes):
+        return dataclasses.replace(wet, **changes)
+
     if quick:
         gammas = [15.0, 25.0]
         return {
-            "a": {"frequency": [50.0, 70.0],
-                  "restitution": [tg.DryRestitution(0.1), tg.WetRestitution()]},
+            "a": {"frequency": [50.0, 70.0], "restitution": [dry, wet]},
             "b": {"n_particles": [80, 100]},
-            "c": {"restitution": [tg.WetRestitution(st_c=15.0), tg.WetRestitution(st_c=90.0)]},
-            "d": {"restitution": [tg.WetRestitution(e_inf=0.7), tg.WetRestitution(e_inf=0.91)]},
+            "c": {"restitution": [wet_with(st_c=15.0), wet_with(st_c=90.0)]},
+            "d": {"restitution": [wet_with(e_inf=0.7), wet_with(e_inf=0.91)]},
         }, gammas
     gammas = [10.0 + 2.5 * k for k in range(13)]
     return {
-        "a": {"frequency": [50.0, 60.0, 70.0, 80.0, 90.0],
-              "restitution": [tg.DryRestitution(0.1), tg.WetRestitution()]},
+        "a": {"frequency": [50.0, 60.0, 70.0, 80.0, 90.0], "restitution": [dry, wet]},
         "b": {"n_particles": [500, 600, 700, 800, 900]},
-        "c": {"restitution": [tg.WetRestitution(st_c=s) for s in (15.0, 30.0, 40.0, 60.0, 90.0)]},
-        "d": {"restitution": [tg.WetRestitution(e_inf=e) for e in (0.6, 0.75, 0.91, 0.98)]},
+        "c": {"restitution": [wet_with(st_c=s) for s in (15.0, 30.0, 40.0, 60.0, 90.0)]},
+        "d": {"restitution": [wet_with(e_inf=e) for e in (0.6, 0.75, 0.91, 0.98)]},
     }, gammas
 
 
@@ -92,20 +98,26 @@ def _panel_series(key: str, result, grid: dict) -> dict:
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--quick", action="store_true", help="20 points, N = 100, 0.5 s")
-    parser.add_argument("--out", default="renders", help="output folder")
+    parser.add_argument("--out", default=None,
+                        help="output folder (default renders/, or renders/quick/ with --quick)")
+    parser.add_argument("--model", choices=("stated", "closure"), default="stated",
+                        help="the paper's stated model or the closure (SimulationConfig.paper)")
     parser.add_argument("--batch-size", type=int, default=None,
                         help="systems per engine (default: CPU cores)")
     parser.add_argument("--panels", nargs="+", default=["a", "b", "c", "d"],
                         choices=["a", "b", "c", "d"], help="panels to run")
     args = parser.parse_args(argv)
 
-    specs, gammas = panel_specs(args.quick)
+    specs, gammas = panel_specs(args.quick, args.model)
+    args.out = args.out or ("renders/quick" if args.quick else "renders")
+    model = "" if args.model == "stated" else f"_{args.model}"
     if args.quick:
-        base = tg.SimulationConfig(n_particles=100, width=50 * D, duration=0.5)
-        transient, suffix = 0.2, "_quick"
+        base = tg.SimulationConfig.paper("wet", args.model, n_particles=100, width=50 * D,
+                                         duration=0.5)
+        transient, suffix = 0.2, "_quick" + model
     else:
-        base = tg.SimulationConfig()  # wet, N = 700, f = 70 Hz, 7 s
-        transient, suffix = None, ""
+        base = tg.SimulationConfig.paper("wet", args.model)  # wet, N = 700, f = 70 Hz, 7 s
+        transient, suffix = None, model
     cores = os.cpu_count() or 1
     n_points = sum(len(gammas) * math.prod(len(v) for v in spec.values())
                    for k, spec in specs.items() if k in args.panels)

@@ -19,14 +19,15 @@ The family (no continuous parameter is fitted to the paper's two temperatures):
   2D (mu = 0.5, beta0 = 0.35), instead of the solid sphere's 2/5.
 
 A closure is (tangential, dry unit, wet law); its dry and wet runs share the tangential member.
-Stage 1 runs 22 dry and 33 wet members x 3 seeds x 7 s (165 runs) as two resumable sweeps;
-stage 2 scores the 66 closures; stage 3 fixes the best one and predicts a coarse Fig. 3
-(f = 30...90 step 20, Gamma = 5...40 step 5), the dry band at 70 and 90 Hz (Fig. 4 a) and the
-St_c and e_inf dependence (Fig. 4 c, d).
+Stage 1 runs 24 dry and 36 wet members x 3 seeds x 7 s (180 runs) as three resumable sweeps;
+stage 2 scores the 72 closures; stage 3 fixes the best one, and the best one in the paper's
+stated units, and predicts for each a coarse Fig. 3 (f = 30...90 step 20, Gamma = 5...40 step
+5), the dry band at 70 and 90 Hz (Fig. 4 a) and the St_c and e_inf dependence (Fig. 4 c, d).
 
-Outputs: ``renders/model_closure.md`` / ``.json`` / ``.png`` (T~_dry vs T~_wet of every closure,
-seed error bars, the paper's point) and ``renders/model_closure_predictions.png``; the sweeps
-live in ``renders/model_closure/`` (not committed; rerunning resumes them).
+Outputs: ``renders/model_closure.md`` and ``.json`` (the scores), ``renders/
+model_closure_temperatures.png`` (T~_dry vs T~_wet of every closure with seed error bars, and
+the paper's point) and ``renders/model_closure_predictions.png``; the sweeps live in
+``renders/model_closure/`` (not committed; rerunning resumes them).
 
     python scenes/model_closure.py            # ~40 min on 2 cores
     python scenes/model_closure.py --quick    # smoke test into renders/quick/
@@ -448,7 +449,7 @@ def main(argv=None) -> int:
     out_dir = args.out_dir or (os.path.join(RENDERS, "quick") if args.quick else RENDERS)
     data_dir = os.path.join(out_dir, "model_closure")
     os.makedirs(data_dir, exist_ok=True)
-    tg.init("cpu")
+    tg.init("cpu", threads=os.cpu_count() or 1)
     duration = 0.6 if args.quick else 7.0
     transient = 0.2 if args.quick else analysis.default_transient(70.0)
     seeds = args.seeds[:1] if args.quick else args.seeds
@@ -480,7 +481,7 @@ def main(argv=None) -> int:
     js = os.path.join(out_dir, "model_closure.json")
     atomic_write(js, lambda h: h.write(json.dumps(jsonable(doc), indent=1,
                                                   allow_nan=False).encode()))
-    written = [md, js, plot_plane(scored, os.path.join(out_dir, "model_closure.png"),
+    written = [md, js, plot_plane(scored, os.path.join(out_dir, "model_closure_temperatures.png"),
                                   [base.replace(restitution=DRY_LAWS["kappa SI"]), base],
                                   args.quick)]
     if preds:

@@ -90,3 +90,43 @@ def test_paper_comparison(tmp_path):
     for key in ("dry_et1", "wet_et1", "dry_et0.9", "wet_et0.9", "dry_et0.5", "wet_et0.5"):
         assert doc["summary"][key]["T"]["n"] >= 1, key
     assert doc["summary"]["dry_et1"]["T"]["n"] == 2
+
+
+def test_fig1_and_fig5_closure_model(tmp_path):
+    run_scene("fig1_snapshots.py", tmp_path, "--model", "closure")
+    run_scene("fig5_time_space.py", tmp_path, "--model", "closure")
+    assert_png(tmp_path / "fig1_snapshots_closure.png")
+    assert_png(tmp_path / "fig5_time_space_closure.png")
+    assert not (tmp_path / "fig1_snapshots.png").exists()  # the stated figure is untouched
+
+
+def test_model_closure_quick_scores_and_predicts(tmp_path):
+    cmd = [sys.executable, os.path.join(SCENES, "model_closure.py"), "--quick", "--out-dir",
+           str(tmp_path)]
+    proc = subprocess.run(cmd, cwd=ROOT, env=dict(os.environ, MPLBACKEND="Agg"),
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    doc = json.loads((tmp_path / "model_closure.json").read_text())
+    assert doc["meta"]["quick"] and len(doc["closures"]) == 2  # 2 tangential x 1 dry x 1 wet
+    best = doc["closures"][0]
+    assert best["passed"] >= doc["closures"][1]["passed"]
+    assert set(best["checks"]) >= {"period 3 wet", "persistent kinks in wet",
+                                   "no persistent kinks in dry"}
+    assert doc["predictions"] and doc["predictions"][0]["st_c_e_inf"]["final_state_identical"]
+    for name in ("model_closure.md", "model_closure_temperatures.png",
+                 "model_closure_predictions.png"):
+        assert (tmp_path / name).stat().st_size > 1000
+    assert "QUICK" in (tmp_path / "model_closure.md").read_text()
+
+
+def test_paper_one_command_resumes_finished_parts(tmp_path):
+    cmd = [sys.executable, os.path.join(SCENES, "paper.py"), "--quick", "--only", "fig6",
+           "--out-dir", str(tmp_path)]
+    env = dict(os.environ, MPLBACKEND="Agg")
+    first = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
+    assert first.returncode == 0, first.stderr[-3000:]
+    timing = (tmp_path / "paper_timing.md").read_text()
+    assert "Fig. 6 temperature" in timing and "QUICK" in timing
+    assert_png(tmp_path / "fig6_temperature.png")
+    second = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
+    assert second.returncode == 0 and "finished before" in second.stdout

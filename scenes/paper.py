@@ -1,0 +1,135 @@
+"""The whole paper in one command: every figure scene at full length, timed.
+
+Runs, in order, Figs. 1-6, the video, the paper comparison and the closure study (the scenes in
+this folder, each as its own ``main``), with one progress bar over the parts, and writes
+``renders/paper_timing.md`` (+ ``.json``): the wall time of each part and the total.
+
+Resumable: a finished part is recorded in ``renders/paper_progress[_closure].json`` and skipped
+on a restart (``--force`` reruns everything); the sweeps inside Figs. 3 and 4 and the closure
+study resume point by point on their own, so a killed run loses no finished point.
+
+    python scenes/paper.py                     # stated model, full length (~2 h on 2 cores)
+    python scenes/paper.py --model closure     # the closure model
+    python scenes/paper.py --quick             # smoke test into renders/quick/
+    python scenes/paper.py --only fig1 fig5    # some parts
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import importlib
+import io
+import json
+import os
+import sys
+import time
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, HERE)
+
+from taichi_grains.progress import progress_bar  # noqa: E402
+from taichi_grains.trajectory import atomic_write  # noqa: E402
+
+RENDERS = os.path.join(os.path.dirname(HERE), "renders")
+
+# (key, description, scene module, takes --model, output option name)
+PARTS = (
+    ("fig1", "Fig. 1 snapshots", "fig1_snapshots", True, "--out-dir"),
+    ("fig2", "Fig. 2 spectra", "fig2_spectra", True, "--out-dir"),
+    ("fig3", "Fig. 3 stability diagram (sweep)", "fig3_stability_diagram", True, "--out"),
+    ("fig4", "Fig. 4 parameter study (sweeps)", "fig4_parameter_study", True, "--out"),
+    ("fig5", "Fig. 5 time-space plots", "fig5_time_space", True, "--out-dir"),
+    ("fig6", "Fig. 6 temperature", "fig6_temperature", True, "--out-dir"),
+    ("video", "video of the wet layer", "video", True, "--out-dir"),
+    ("comparison", "paper comparison", "paper_comparison", True, "--out-dir"),
+    ("closure", "closure study", "model_closure", False, "--out-dir"),
+)
+
+
+def part_argv(key: str, takes_model: bool, out_option: str, args) -> list[str]:
+    argv = [out_option, args.out_dir]
+    if args.quick:
+        argv.insert(0, "--quick")
+    if takes_model and args.model != "stated":
+        argv += ["--model", args.model]
+    if key in ("fig1", "fig2", "fig5", "fig6", "video", "comparison") and not args.quick:
+        argv += ["--threads", str(args.threads)]
+    return argv
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--model", choices=("stated", "closure"), default="stated")
+    p.add_argument("--quick", action="store_true", help="every scene in --quick mode")
+    p.add_argument("--out-dir", default=None,
+                   help="outputs (default renders/, or renders/quick/ with --quick)")
+    p.add_argument("--only", nargs="+", choices=[k for k, *_ in PARTS], default=None)
+    p.add_argument("--force", action="store_true", help="rerun parts recorded as finished")
+    p.add_argument("--threads", type=int, default=os.cpu_count() or 1,
+                   help="CPU threads (default: all cores)")
+    args = p.parse_args(argv)
+    import taichi_grains as tg
+
+    tg.init("cpu", threads=args.threads)  # one backend for every part (no re-initialisation)
+    args.out_dir = args.out_dir or (os.path.join(RENDERS, "quick") if args.quick else RENDERS)
+    os.makedirs(args.out_dir, exist_ok=True)
+    tag = "" if args.model == "stated" else f"_{args.model}"
+    progress_path = os.path.join(args.out_dir, f"paper_progress{tag}.json")
+    done = {}
+    if os.path.exists(progress_path) and not args.force:
+        with open(progress_path) as fh:
+            done = json.load(fh)
+    parts = [p for p in PARTS if args.only is None or p[0] in args.only]
+    if args.model == "closure":
+        parts = [p for p in parts if p[0] != "closure"]  # the study itself has no model
+    start = time.perf_counter()
+    with progress_bar(len(parts), True, unit="part", desc="paper") as bar:
+        for n, (key, what, module, takes_model, out_option) in enumerate(parts):
+            if key in done:
+                print(f"[{key}] {what}: finished before ({done[key]['seconds']:.0f} s), skipped",
+                      flush=True)
+                bar.update_to(n + 1)
+                continue
+            scene_argv = part_argv(key, takes_model, out_option, args)
+            print(f"[{key}] {what}: python scenes/{module}.py {' '.join(scene_argv)}",
+                  flush=True)
+            t0 = time.perf_counter()
+            log = io.StringIO()
+            with contextlib.redirect_stdout(log):
+                importlib.import_module(module).main(scene_argv)
+            seconds = time.perf_counter() - t0
+            tail = [line for line in log.getvalue().splitlines() if line.startswith("wrote")]
+            done[key] = {"what": what, "seconds": seconds, "command": f"scenes/{module}.py "
+                         + " ".join(scene_argv), "outputs": tail}
+            atomic_write(progress_path, lambda fh: fh.write(json.dumps(done, indent=1).encode()))
+            print(f"[{key}] {what}: {seconds:.0f} s; " + "; ".join(tail), flush=True)
+            bar.update_to(n + 1)
+    total = time.perf_counter() - start
+    write_timing(args, done, total, tag)
+    return 0
+
+
+def write_timing(args, done: dict, total: float, tag: str) -> None:
+    rows = [(k, d) for k, *_ in PARTS if (d := done.get(k))]
+    lines = [f"# The whole paper, {args.model} model{' (QUICK smoke test)' if args.quick else ''}",
+             "", "Written by `python scenes/paper.py"
+             + (f" --model {args.model}" if args.model != "stated" else "")
+             + (" --quick" if args.quick else "") + "` on "
+             + time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()) + f", {os.cpu_count()} cores."
+             " A part finished in an earlier invocation keeps the time it took then.", "",
+             "| part | wall time [s] | command |", "|---|---|---|"]
+    lines += [f"| {d['what']} | {d['seconds']:.0f} | `{d['command']}` |" for _, d in rows]
+    sum_parts = sum(d["seconds"] for _, d in rows)
+    lines += [f"| **total of the parts** | **{sum_parts:.0f}** ({sum_parts / 60:.1f} min) | |",
+              "", f"This invocation: {total:.0f} s."]
+    path = os.path.join(args.out_dir, f"paper_timing{tag}.md")
+    atomic_write(path, lambda fh: fh.write(("\n".join(lines) + "\n").encode()))
+    atomic_write(path.removesuffix(".md") + ".json",
+                 lambda fh: fh.write(json.dumps({"parts": done, "invocation_seconds": total},
+                                                indent=1).encode()))
+    print(f"wrote {os.path.relpath(path)}")
+
+
+if __name__ == "__main__":
+    sys.exit(main())
