@@ -21,7 +21,7 @@ import numpy as np
 from . import __version__
 from .config import DEFAULT_STEP_FRACTION, SimulationConfig
 from .errors import ConfigError, SimulationError
-from .placement import InitialState, initial_spin, initial_state
+from .placement import InitialState, initial_spin, initial_state, start_step
 from .progress import progress_bar
 from .trajectory import Trajectory
 
@@ -104,13 +104,15 @@ def _borrowed_engine(key, n_systems: int, n_max: int, chunk: int, record_dtype):
                     _engines.popitem(last=False)[1].free()
 
 
-def _system_parameters(c: SimulationConfig, pos, vel, spin=None) -> dict:
+def _system_parameters(c: SimulationConfig, pos, vel, spin=None, start: int = 0,
+                       checkpoint: dict | None = None) -> dict:
     pair = c.restitution.kernel_parameters(diameter=c.diameter, density=c.density, pair=True)
     wall = c.wall_law.kernel_parameters(diameter=c.diameter, density=c.density, pair=False)
     # A smooth contact of a rough engine: mu = 0 makes beta = -1 (no tangential impulse).
     pair_f, wall_f = c.friction, c.wall_tangential_law
     return {
         "n": c.n_particles, "position": pos, "velocity": vel, "frames": c.n_frames - 1,
+        "start_step": start, "checkpoint": checkpoint,
         "angular_velocity": (np.zeros(c.n_particles) if spin is None else spin) if c.rough
         else None,
         "mu": pair_f.mu if pair_f else 0.0, "beta0": pair_f.beta0 if pair_f else -1.0,
@@ -211,6 +213,7 @@ def stream(configs: Sequence[SimulationConfig], on_chunk: Callable, *,
     # Every initial state is placed (and so checked) before anything runs.
     all_states = [(*initial_state(c, s), initial_spin(c, s)) for c, s in zip(configs,
                                                                             initial_states)]
+    starts = [start_step(c, s) for c, s in zip(configs, initial_states)]
     bar = progress_bar(sum(c.n_frames for c in configs), progress, unit="frame",
                        desc="simulate")
     frames_total = 0
@@ -225,8 +228,10 @@ def stream(configs: Sequence[SimulationConfig], on_chunk: Callable, *,
         chunk = int(max(1, min(longest, CHUNK_BUFFER_BYTES // per_frame, MAX_CHUNK_FRAMES)))
         t0 = _time.perf_counter()
         with _borrowed_engine(key, len(members), n_max, chunk, record_dtype) as engine:
-            engine.load([_system_parameters(c, p, v, w)
-                         for c, (p, v, w) in zip(members_cfg, states)])
+            engine.load([_system_parameters(c, p, v, w, starts[k],
+                                            initial_states[k].checkpoint
+                                            if initial_states[k] is not None else None)
+                         for k, c, (p, v, w) in zip(members, members_cfg, states)])
             setup = _time.perf_counter() - t0
             for k, (p, v, w) in zip(members, states):
                 extra = ((w[None].astype(record_dtype) if configs[k].rough else None,)
@@ -263,6 +268,7 @@ def stream(configs: Sequence[SimulationConfig], on_chunk: Callable, *,
             codes, particles, values, steps = engine.status_info()
             counters = engine.counter_values()
             final_pos, final_vel, final_spin = engine.state()
+            checkpoints = engine.checkpoint()
         for local, k in enumerate(members):
             c = configs[k]
             info = {
@@ -278,6 +284,8 @@ def stream(configs: Sequence[SimulationConfig], on_chunk: Callable, *,
                 "final_position": final_pos[local, :c.n_particles],
                 "final_velocity": final_vel[local, :c.n_particles],
                 "final_angular_velocity": final_spin[local, :c.n_particles],
+                "checkpoint": checkpoints[local],
+                "start_time": starts[k] * c.time_step,
                 "message": "",
             }
             if codes[local] != 0:
@@ -306,6 +314,9 @@ def _metadata(c: SimulationConfig, info: dict) -> dict:
         "setup_seconds": info["setup_seconds"],
         "first_launch_seconds": info["first_launch_seconds"],
         "run_seconds": info["run_seconds"],
+        "start_time": info["start_time"],
+        # Continues the run bit for bit: InitialState.from_trajectory.
+        "checkpoint": info["checkpoint"],
     }
 
 
@@ -353,7 +364,7 @@ def simulate_many(configs: Sequence[SimulationConfig], *,
     trajectories = []
     for c, (pos, vel, spin), info in zip(configs, buffers, infos):
         f = info["frames"]
-        t = np.arange(f) * c.frame_interval
+        t = info["start_time"] + np.arange(f) * c.frame_interval
         trajectories.append(Trajectory(
             time=t, position=pos[:f], velocity=vel[:f],
             container_z=c.amplitude * np.sin(c.angular_frequency * t), config=c,

@@ -35,11 +35,39 @@ class InitialState:
         Spins about +y [rad/s] (right-handed x, y, z with z up: omega > 0 turns z into x);
         None means no spin. Non-zero spins need rough spheres (``SimulationConfig.friction``
         or ``wall_friction``).
+    time : float
+        Time of this state [s]: the run continues from it, with the container at
+        z_c = A sin(2 pi f time) (positions are lab frame at that time). A multiple of the
+        config's time step.
+    checkpoint : dict or None
+        The engine's bookkeeping at that time (``Trajectory.metadata["checkpoint"]``): with it
+        a continued run is bit for bit the uninterrupted one. See ``from_trajectory``.
     """
 
     position: np.ndarray
     velocity: np.ndarray | None = None
     angular_velocity: np.ndarray | None = None
+    time: float = 0.0
+    checkpoint: dict | None = None
+
+    @classmethod
+    def from_trajectory(cls, traj) -> InitialState:
+        """The last state of a finished run, to continue it: engine-precision positions,
+        velocities and spins, the time of its last frame and the engine checkpoint (so the
+        continuation equals the uninterrupted run bit for bit, on the same backend).
+
+        ``tg.simulate(traj.config.replace(duration=more), initial_state=
+        InitialState.from_trajectory(traj))`` runs ``more`` seconds after the end of ``traj``.
+        """
+        if traj.final_position is None or traj.final_velocity is None:
+            raise ConfigError("InitialState.from_trajectory: this trajectory has no final"
+                              " engine state (final_position / final_velocity), e.g. a partial"
+                              " or sliced file. Use its last frame instead:"
+                              " InitialState(traj.position[-1], traj.velocity[-1],"
+                              " time=traj.time[-1]) (not bit for bit).")
+        spin = traj.final_angular_velocity if traj.config.rough else None
+        return cls(np.asarray(traj.final_position), np.asarray(traj.final_velocity), spin,
+                   time=float(traj.time[-1]), checkpoint=traj.metadata.get("checkpoint"))
 
 
 def random_positions(config: SimulationConfig) -> np.ndarray:
@@ -133,6 +161,30 @@ def lattice_positions(config: SimulationConfig) -> np.ndarray:
     return np.column_stack([np.mod(x, c.width), z])
 
 
+def start_step(config: SimulationConfig, given: InitialState | None = None) -> int:
+    """The step a run starts at: ``given.time / dt``, which must be a whole number."""
+    if given is None or given.time == 0:
+        return 0
+    t = given.time
+    if not (isinstance(t, (int, float)) and np.isfinite(t) and t >= 0):
+        raise ConfigError(f"InitialState.time = {t!r} s is invalid: it must be a finite time"
+                          " >= 0.")
+    steps = t / config.time_step
+    k = int(round(steps))
+    if abs(steps - k) > 1e-6:
+        raise ConfigError(f"InitialState.time = {t:.9g} s is invalid: it must be a whole number"
+                          f" of time steps dt = {config.time_step:.9g} s (it is {steps:.6f}"
+                          " steps). Continue with the same dt and frame rate as the run it"
+                          " comes from.")
+    cp = given.checkpoint
+    if cp is not None and int(cp["step"]) != k:
+        raise ConfigError(f"InitialState.checkpoint is at step {cp['step']} but time"
+                          f" {t:.9g} s is step {k} at dt = {config.time_step:.9g} s: the"
+                          " checkpoint belongs to a run with another time step. Continue"
+                          " with that run's config.")
+    return k
+
+
 def initial_state(config: SimulationConfig, given: InitialState | None = None):
     """Positions and velocities at t = 0, (N, 2) each, placed or validated."""
     if given is None:
@@ -178,19 +230,27 @@ def validate_initial_state(config: SimulationConfig, given: InitialState):
             raise ConfigError(f"InitialState.{name}[{bad}] = {arr[bad].tolist()} is not finite"
                               f" [{unit}]: every value must be a finite number.")
     pos = pos.copy()
+    if given.checkpoint is not None:
+        # The engine's own state (it may hold the small overlaps of resting contacts): only
+        # shapes and finiteness are checked, and nothing is moved, so it continues exactly.
+        return pos, vel
     pos[:, 0] = np.mod(pos[:, 0], c.width)
     r = c.radius
     tol = 1e-9 * c.diameter
+    # The container bottom at the state's time (0 at t = 0).
+    z_c = c.amplitude * math.sin(c.angular_frequency * given.time) if given.time else 0.0
     if c.periodic_z:
         pos[:, 1] = np.mod(pos[:, 1], c.height)
     else:
-        outside = np.nonzero((pos[:, 1] < r - tol) | (pos[:, 1] > c.height - r + tol))[0]
+        rel = pos[:, 1] - z_c
+        outside = np.nonzero((rel < r - tol) | (rel > c.height - r + tol))[0]
         if outside.size:
             i = int(outside[0])
             raise ConfigError(
                 f"InitialState.position[{i}] has z = {pos[i, 1]:.6g} m, outside the container:"
-                f" centres must lie in [d/2, L_z - d/2] = [{r:g}, {c.height - r:g}] m at t = 0"
-                " (bottom at z = 0). Move the particle inside.")
+                f" centres must lie in [z_c + d/2, z_c + L_z - d/2] = [{z_c + r:g},"
+                f" {z_c + c.height - r:g}] m at t = {given.time:g} s (bottom at z_c ="
+                f" {z_c:g} m). Move the particle inside.")
     box = [c.width, c.height if c.periodic_z else 4.0 * c.height]
     tree = cKDTree(np.column_stack([pos[:, 0], pos[:, 1] + (0 if c.periodic_z else c.height)]),
                    boxsize=box)

@@ -888,12 +888,17 @@ def simulate_to_file(config: SimulationConfig, path: str | os.PathLike, *,
                           f" {' or '.join(HDF5_SUFFIXES)} (frames are streamed into HDF5).")
     _check_free(path)
     writer: TrajectoryWriter | None = None
+    from .placement import start_step
+
+    # A continued run (InitialState.time > 0) records its frames at their true times.
+    t_start = start_step(config, initial_state) * config.time_step
 
     def on_chunk(k, first, pos, vel, spin=None):
         nonlocal writer
         if writer is None:
             writer = TrajectoryWriter(path, config, dtype=record_dtype, **writer_options)
-        writer.append(pos, vel, spin, first_frame=first)
+        writer.append(pos, vel, spin, first_frame=first,
+                      time=t_start + (first + np.arange(len(pos))) * config.frame_interval)
         interrupt.check()
 
     try:
@@ -958,8 +963,8 @@ class FrameRecorder:
             return None
         c = self.config
         f = self.n_frames
-        t = np.arange(f) * c.frame_interval
         info = info or {}
+        t = info.get("start_time", 0.0) + np.arange(f) * c.frame_interval
         return Trajectory(
             time=t, position=self._pos[:f], velocity=self._vel[:f],
             container_z=c.amplitude * np.sin(c.angular_frequency * t), config=c,

@@ -815,7 +815,8 @@ class BatchEngine:
         self.params.from_numpy(params)
         self.iparams.from_numpy(iparams)
         self.counters.fill(0.0)
-        self.step_count.fill(0)
+        self.step_count.from_numpy(np.array([s.get("start_step", 0) for s in systems]
+                                             + [0] * (B - len(systems)), dtype=np.int64))
         self.status.fill(STATUS_OK)
         self.status_particle.fill(-1)
         self.status_value.fill(0.0)
@@ -824,6 +825,56 @@ class BatchEngine:
         self.n_pairs.fill(-1)  # forces a neighbour-list build on the first step
         self.mean_shift.fill(0.0)
         self.mean_v.fill(0.0)
+        self._restore([s.get("checkpoint") for s in systems])
+
+    # The bookkeeping besides positions and velocities that the next step depends on: the step
+    # count (time, drive phase), the Verlet list and its reference positions, the x order of
+    # the last build and the predicted common shift. Restoring it continues a run bit for bit.
+    _CHECKPOINT = ("step", "x0", "z0", "x_order", "pair_p", "pair_q", "mean_shift", "mean_v")
+
+    def checkpoint(self) -> list[dict]:
+        """Per system, the bookkeeping that continues a run exactly (plain lists, JSON-ready);
+        pass it back as ``system["checkpoint"]`` to ``load`` with the state of ``state()``."""
+        n = self.iparams.to_numpy()[:, _I["n"]]
+        m = self.n_pairs.to_numpy()
+        step = self.step_count.to_numpy()
+        x0, z0, order = self.x0.to_numpy(), self.z0.to_numpy(), self.x_order.to_numpy()
+        pp, pq = self.pair_p.to_numpy(), self.pair_q.to_numpy()
+        shift, mv = self.mean_shift.to_numpy(), self.mean_v.to_numpy()
+        out = []
+        for b in range(self.B):
+            k = max(int(m[b]), 0)
+            out.append({"step": int(step[b]), "x0": x0[b, :n[b]].astype(float).tolist(),
+                        "z0": z0[b, :n[b]].astype(float).tolist(),
+                        "x_order": order[b, :n[b]].tolist(), "pair_p": pp[b, :k].tolist(),
+                        "pair_q": pq[b, :k].tolist(), "mean_shift": shift[b].tolist(),
+                        "mean_v": mv[b].tolist(), "built": int(m[b]) >= 0})
+        return out
+
+    def _restore(self, checkpoints: list) -> None:
+        if not any(cp is not None for cp in checkpoints):
+            return
+        fields = {"x0": self.x0, "z0": self.z0, "x_order": self.x_order,
+                  "pair_p": self.pair_p, "pair_q": self.pair_q, "mean_shift": self.mean_shift,
+                  "mean_v": self.mean_v}
+        arrays = {name: f.to_numpy() for name, f in fields.items()}
+        step = self.step_count.to_numpy()
+        n_pairs = self.n_pairs.to_numpy()
+        for b, cp in enumerate(checkpoints):
+            if cp is None:
+                continue
+            missing = [k for k in self._CHECKPOINT if k not in cp]
+            if missing:
+                raise ValueError(f"checkpoint of system {b} lacks {missing}")
+            step[b] = cp["step"]
+            for name in fields:
+                values = np.asarray(cp[name])
+                arrays[name][b, :len(values)] = values
+            n_pairs[b] = len(cp["pair_p"]) if cp.get("built", True) else -1
+        for name, f in fields.items():
+            f.from_numpy(arrays[name])
+        self.step_count.from_numpy(step)
+        self.n_pairs.from_numpy(n_pairs)
 
     def advance(self, n_frames: int) -> np.ndarray:
         """Advance every system by up to ``n_frames`` frames; frames done per system.

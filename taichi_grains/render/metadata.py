@@ -52,7 +52,8 @@ def describe_source(source, label: str | None = None) -> dict:
     if isinstance(source, Trajectory):
         entry["config"] = source.config.to_dict()
         entry["resolved"] = source.config.resolved()
-        entry["run"] = dict(source.metadata)
+        # The engine checkpoint (continuation bookkeeping, ~100 kB) is not provenance.
+        entry["run"] = {k: v for k, v in source.metadata.items() if k != "checkpoint"}
     elif isinstance(source, SimulationConfig):
         entry["config"] = source.to_dict()
         entry["resolved"] = source.resolved()
