@@ -214,7 +214,9 @@ def _kink_columns(config: SimulationConfig, heights, height_frames, start: int) 
             "kink_speed": math.nan}
     if heights is None:
         return cols
-    keep = (height_frames >= start) & np.all(np.isfinite(heights), axis=1)
+    # Frames of the steady state that were computed; a compartment that is empty in a frame
+    # is NaN there, which the detector handles (a frame is not dropped for it).
+    keep = (height_frames >= start) & np.any(np.isfinite(heights), axis=1)
     if keep.sum() < 2:
         return cols
     try:
