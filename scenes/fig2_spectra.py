@@ -3,7 +3,8 @@ the lower (a) and upper (b) boundary of the period-tripling regime at f = 70 Hz,
 showing the Gaussian fit at f_d/3; prints ``classify_period`` for every Gamma.
 
 The paper does not list its Gamma values. Defaults bracket the boundaries of the single-particle
-map (PHYSICS.md §4.3: lid contact from Gamma ~ 17.5-19.5, period-3 with lid ~ 20.5-28 (h = 10.8 d)
+map (docs/single_particle.md: lid contact from Gamma ~ 17.5-19.5, period-3 with lid ~ 20.5-28 (h =
+10.8 d)
 or 23.75-34 (h = 13 d) at 70 Hz): lower 18, 20, 22, 24; upper 28, 32, 36, 40. All runs are wet
 (St_c = 40, e_inf = 0.91), N = 700, batched in one ``tg.stream`` call (only z_cm is kept).
 

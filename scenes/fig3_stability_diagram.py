@@ -4,7 +4,8 @@ Runs a resumable ``tg.sweep`` over f and Gamma (wet law St_c = 40, e_inf = 0.91,
 the paper's container), classifies every point by the spectral period-n criterion
 (``analysis.classify_period``: period 2 = doubling, 3 = tripling) and shades the regions, marks
 the lowest Gamma of each regime per f, and overlays the completely inelastic single particle
-(``reference.single_particle.orbit_period``) with the free height of the layer (PHYSICS.md §4.3).
+(``reference.single_particle.orbit_period``) with the free height of the layer
+(docs/single_particle.md).
 
 Default (full) grid: f = 30, 40, ..., 90 Hz (7 values) x Gamma = 5, 7.5, ..., 40 (15 values) =
 105 points. Cost estimate: a 7 s wet point is 0.7-1.6 M steps (dt shrinks as v0 = Gamma g / 2 pi f
@@ -15,7 +16,8 @@ Gamma steps of 2.5 resolve the tripling band edges to +-1.25; finer steps double
 
 ``--quick``: 2 x 3 points, N = 100 in a 50 d wide container, 0.5 s, transient 0.2 s (< 60 s).
 
-Outputs (in ``--out``, default ``renders/``): ``fig3_stability[_quick].csv/.npz`` (the sweep
+Outputs (in ``--out``, default ``renders/``, ``renders/quick/`` with ``--quick``):
+``fig3_stability[_quick].csv/.npz`` (the sweep
 table; rerunning resumes it), ``..._single_particle.npz`` and ``fig3_stability[_quick].png``.
 
     python scenes/fig3_stability_diagram.py [--quick] [--out DIR] [--batch-size B]
@@ -51,10 +53,11 @@ QUICK = {"frequency": [40.0, 70.0], "gamma": [10.0, 20.0, 30.0]}
 
 
 def free_height(config: tg.SimulationConfig) -> float:
-    """h = L_z - d - layer thickness, the room the layer's top has to fly [m] (PHYSICS.md §4.3).
+    """h = L_z - d - layer thickness, the room the layer's top has to fly [m]
+    (docs/single_particle.md).
 
     The layer is N d / L_x close-packed rows, (rows - 1) sqrt(3)/2 d thick between the centres of
-    the bottom and top rows; N = 700 in 200 d gives h = 10.83 d (PHYSICS.md: 10.8 d).
+    the bottom and top rows; N = 700 in 200 d gives h = 10.83 d (docs/model.md: 10.8 d).
     """
     rows = config.n_particles * config.diameter / config.width
     thickness = max(rows - 1.0, 0.0) * math.sqrt(3.0) / 2.0 * config.diameter

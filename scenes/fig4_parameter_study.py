@@ -16,7 +16,8 @@ prints its own estimate). The panels resume independently, so the run can be spl
 
 ``--quick``: N = 100 in a 50 d wide container, 0.5 s, transient 0.2 s, two Gamma and two parameter
 values per panel (20 points, < 60 s). Outputs: ``fig4_<panel>[_quick].csv/.npz`` and
-``fig4_parameter_study[_quick].png`` in ``--out`` (default ``renders/``).
+``fig4_parameter_study[_quick].png`` in ``--out`` (default ``renders/``, ``renders/quick/``
+with ``--quick``); ``--model closure`` adds a ``_closure`` suffix.
 
     python scenes/fig4_parameter_study.py [--quick] [--out DIR] [--batch-size B] [--panels a b]
 """

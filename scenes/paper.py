@@ -44,6 +44,7 @@ PARTS = (
     ("video", "video of the wet layer", "video", True, "--out-dir"),
     ("comparison", "paper comparison", "paper_comparison", True, "--out-dir"),
     ("closure", "closure study", "model_closure", False, "--out-dir"),
+    ("kinks", "period 3 and kinks along Gamma (both models)", "kink_scan", False, "--out-dir"),
 )
 
 
@@ -82,7 +83,8 @@ def main(argv=None) -> int:
             done = json.load(fh)
     parts = [p for p in PARTS if args.only is None or p[0] in args.only]
     if args.model == "closure":
-        parts = [p for p in parts if p[0] != "closure"]  # the study itself has no model
+        # The closure study and the kink scan cover both models already.
+        parts = [p for p in parts if p[0] not in ("closure", "kinks")]
     start = time.perf_counter()
     with progress_bar(len(parts), True, unit="part", desc="paper") as bar:
         for n, (key, what, module, takes_model, out_option) in enumerate(parts):

@@ -1,4 +1,4 @@
-"""The numbers to compare with the paper at its reference point (PHYSICS.md §8 V15, §9).
+"""The numbers to compare with the paper at its reference point (docs/validation.md V15, §9).
 
 * T~_dry and T~_wet (steady-state time mean of T~ = T_bar / v0^2), per seed and averaged over the
   seeds with their spread (paper: 0.061 and 0.039, ratio ~1.56);

@@ -5,7 +5,8 @@ Fig. 1 caption): N = 700 glass spheres of d = 0.8 mm in a 200 d x 14 d container
 Gamma = 30, wet law St_c = 40, e_inf = 0.91, 7 s, 50 frames per cycle. ``SimulationConfig()``
 therefore runs the paper's wet scene.
 
-Driving (PHYSICS.md §3): the bottom and the lid move together, z_c(t) = A sin(2 pi f t) with
+Driving (docs/model.md#geometry-and-driving): the bottom and the lid move together, z_c(t) = A
+sin(2 pi f t) with
 A = Gamma g / (2 pi f)^2 and peak velocity v0 = Gamma g / (2 pi f).
 
 Modelling details the paper leaves open are fields here, and every output records them:
@@ -134,7 +135,7 @@ class SimulationConfig:
         1/2 a disk. Used only with friction.
     rest_velocity : float or None
         Rest rule: impacts with normal speed below it get e = 0 [m/s]. ``None`` means 2 g dt,
-        which stops the chatter of a resting dry grain (PHYSICS.md finding 2); 0 disables it.
+        which stops the chatter of a resting dry grain (docs/model.md#rest-rule); 0 disables it.
     duration : float
         Simulated time [s].
     frames_per_cycle : int
@@ -344,7 +345,7 @@ class SimulationConfig:
 
     @property
     def max_relative_speed(self) -> float:
-        """Expected fastest impact speed 2 v0 + sqrt(2 g L_z) [m/s] (PHYSICS.md §6.1)."""
+        """Expected fastest impact speed 2 v0 + sqrt(2 g L_z) [m/s] (docs/model.md#time-step)."""
         return max(2.0 * self.peak_velocity + math.sqrt(2.0 * self.gravity * self.height), 0.1)
 
     @property

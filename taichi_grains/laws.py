@@ -5,7 +5,7 @@ Each law is one frozen class. ``coefficient`` is the NumPy twin of the Taichi fu
 evaluates (``kind, p0, p1, p2``), so the engine and the NumPy twin read the same parameters. The
 tests require the two to agree.
 
-Equations (paper, section "Methods"; PHYSICS.md §2.3-2.4):
+Equations (paper, section "Methods"; docs/model.md#dry-law, #wet-law):
 
 * dry:  e = 1 - kappa v_n^(1/5)                                    (viscoelastic spheres)
 * wet:  St = rho d v_n / (9 eta);  e = e_inf (1 - St_c/St) if St >= St_c, else 0   (paper Eq. 1)
@@ -91,7 +91,7 @@ class ConstantRestitution:
 
 @dataclass(frozen=True)
 class DryRestitution:
-    """Dry viscoelastic law, e = 1 - kappa v_n^(1/5) (paper, Methods; PHYSICS.md §2.3).
+    """Dry viscoelastic law, e = 1 - kappa v_n^(1/5) (paper, Methods; docs/model.md#dry-law).
 
     Parameters
     ----------

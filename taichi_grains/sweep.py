@@ -6,7 +6,8 @@ batch is reduced on the fly, so whole trajectories never sit in memory. Per poin
 analysis and the figures need is kept:
 
 * the c.m. height z_cm(t) per frame, lab frame [m] (float64);
-* the rescaled temperature T~(t) = T_bar / v0^2 per frame [-] (PHYSICS.md §7; NaN for Gamma = 0);
+* the rescaled temperature T~(t) = T_bar / v0^2 per frame [-] (docs/model.md#observables; NaN for
+Gamma = 0);
 * optionally the compartment c.m. heights z_j(t), every ``height_stride``-th frame [m];
 * the kink wave fronts of the steady state (``analysis.detect_kinks`` at f_d/3 on the
   compartment heights of every ``KINK_STRIDE``-th frame, docs/kinks.md): mean kink count,

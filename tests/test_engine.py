@@ -173,7 +173,8 @@ def test_verlet_list_between_builds_misses_no_contact(law):
     """Frame by frame through a fall and a plate impact: every pair closer than d is listed.
 
     Between builds the list is only as good as the rebuild criterion (two largest deviations
-    from the predicted mean displacement, PHYSICS.md §6.3); a missed contact would show as an
+    from the predicted mean displacement, docs/model.md#collision-order-and-sweeps); a missed
+    contact would show as an
     unlisted pair closer than d.
     """
     from taichi_grains import driver
@@ -219,7 +220,8 @@ def test_single_particle_takes_off_at_arcsin_inverse_gamma(gamma, phase_deg):
     phases = np.degrees(np.mod(2 * np.pi * f * traj.time[leave], 2 * np.pi))
     phases = phases[traj.time[leave] > 2 / f]  # skip the first landing
     assert len(phases) >= 2
-    # O(omega dt) accuracy: 0.25 deg at dt = 1e-5 s (PHYSICS.md §6.6); the frames add 0.1 deg.
+    # O(omega dt) accuracy: 0.25 deg at dt = 1e-5 s (docs/model.md#wall-impact); the frames add 0.1
+    # deg.
     np.testing.assert_allclose(phases, phase_deg, atol=0.5)
 
 
@@ -233,7 +235,7 @@ def test_elastic_gas_keeps_energy_and_momentum_to_round_off():
     assert traj.metadata["counters"]["pair_collisions"] > 1000
     assert traj.metadata["counters"]["wall_collisions"] > 100
     # e = 1 impulses and the reflecting back-off conserve kinetic energy exactly up to f64
-    # round-off (PHYSICS.md V13: <= 1e-12 per 1e5 steps).
+    # round-off (docs/validation.md V13: <= 1e-12 per 1e5 steps).
     assert abs(ke[-1] / ke[0] - 1) < 1e-12
     px = traj.velocity[:, :, 0].sum(axis=1)
     assert np.max(np.abs(px - px[0])) < 1e-12 * np.abs(vel[:, 0]).sum()
@@ -241,7 +243,7 @@ def test_elastic_gas_keeps_energy_and_momentum_to_round_off():
 
 def test_elastic_layer_under_gravity_keeps_total_energy():
     """Back-off along the exact parabolic path: an elastic gas bouncing on still walls under
-    gravity keeps KE + m g z to round-off (a wall clamp gains O(dt) per bounce, PHYSICS.md §6)."""
+    gravity keeps KE + m g z to round-off (a wall clamp gains O(dt) per bounce, docs/model.md)."""
     c = tg.SimulationConfig(n_particles=40, width=20 * D, height=14 * D, gamma=0.0,
                             restitution=tg.ConstantRestitution(1.0), rest_velocity=0.0,
                             duration=0.3, frames_per_cycle=10)

@@ -1,4 +1,5 @@
-"""Restitution laws against closed forms (PHYSICS.md V1-V2), the Taichi twin against NumPy, and
+"""Restitution laws against closed forms (docs/validation.md V1-V2), the Taichi twin against NumPy,
+and
 every config error with its message."""
 
 import math
@@ -13,7 +14,7 @@ PAPER = dict(diameter=0.8e-3, density=2500.0)
 
 def test_wet_law_closed_forms_v1():
     law = tg.WetRestitution(st_c=40.0, e_inf=0.91)
-    # St = rho d v / (9 eta) = 222.22 v (PHYSICS.md §2.4).
+    # St = rho d v / (9 eta) = 222.22 v (docs/model.md#wet-law).
     np.testing.assert_allclose(law.stokes_number(1.0, **PAPER), 2500 * 0.8e-3 / 9e-3, rtol=1e-12)
     np.testing.assert_allclose(law.critical_velocity(**PAPER), 0.18, rtol=1e-6)
     e = law.coefficient([0.2, 0.3, 0.5, 1.0], **PAPER)
@@ -39,7 +40,7 @@ def test_dry_law_closed_forms_v1():
 
 def test_driving_closed_forms_v2():
     c = tg.SimulationConfig(frequency=70.0, gamma=30.0)
-    # A = Gamma g / (2 pi f)^2 = 294.3 / 193444.6 m. PHYSICS.md V2 lists 1.52141 mm and
+    # A = Gamma g / (2 pi f)^2 = 294.3 / 193444.6 m. docs/validation.md V2 lists 1.52141 mm and
     # 0.669131 m/s, 2.6e-5 and 3e-6 off this closed form with g = 9.81; we test the formula.
     assert c.amplitude == pytest.approx(30 * 9.81 / (2 * math.pi * 70) ** 2, rel=1e-14)
     assert c.amplitude == pytest.approx(1.52137e-3, rel=1e-5)

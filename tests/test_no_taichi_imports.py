@@ -1,4 +1,5 @@
-"""The host side (config, trajectory, analysis, render) must work without Taichi (DESIGN.md)."""
+"""The host side (config, trajectory, analysis, render) must work without Taichi
+(docs/architecture.md)."""
 
 from __future__ import annotations
 

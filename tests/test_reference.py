@@ -1,6 +1,7 @@
-"""Tests of taichi_grains.reference against PHYSICS.md (§2, §4, §5; V3-V6, V12-V14 closed forms).
+"""Tests of taichi_grains.reference against docs/model.md (§2, §4, §5; V3-V6, V12-V14 closed forms).
 
-Expected numbers are quoted from PHYSICS.md with the digits given there; tolerances are half a unit
+Expected numbers are quoted from docs/model.md with the digits given there; tolerances are half a
+unit
 of the last quoted digit unless a comment says otherwise.
 """
 
@@ -44,7 +45,7 @@ H_FREE = 13 * D     # one particle in the paper's L_z = 14 d container [m]
 
 # ----------------------------------------------------------------------------- §4.2 closed forms
 def test_open_plate_thresholds_match_physics_md():
-    # PHYSICS.md finding 3 and the §4.2 table, 4 decimals.
+    # docs/model.md and the §4.2 table, 4 decimals.
     expected = [3.2969, 3.7242, 4.6033, 6.3623, 6.5938, 7.7897, 9.4777, 9.6346]
     np.testing.assert_allclose(open_plate_thresholds(3)[:8], expected, atol=5e-5)
     table = {  # k: (Gamma_k^lo, unlock, period doubling)
@@ -136,7 +137,7 @@ def test_v5b_open_plate_periodicity(gamma, pk):
 @pytest.mark.parametrize("gamma, pk", [(3.70, (1, 1)), (3.75, (2, 2))])
 def test_v5b_period_doubling_edge_at_sqrt_pi2_plus_4(gamma, pk):
     # Either side of sqrt(pi^2 + 4) = 3.7242 the multiplier is near -1, so convergence to 1e-7
-    # needs ~1000 cycles rather than the 100 used above (PHYSICS.md §4.2 scan: 3.70 -> 1(1),
+    # needs ~1000 cycles rather than the 100 used above (docs/single_particle.md scan: 3.70 -> 1(1),
     # 3.75 -> 2(2)).
     assert orbit_period(F, gamma, lid=False, n_transient=1500).pk == pk
 
@@ -155,7 +156,7 @@ def test_v5b_gamma_4p2_two_flights():
     orbit = orbit_period(F, 4.2, lid=False, n_transient=100)
     phases = np.sort(orbit.takeoff_phases)
     np.testing.assert_allclose(phases, [13.774, 73.803], atol=5e-4)
-    # PHYSICS.md lists 1.1667 T and 0.8333 T: these are take-off-to-take-off intervals. The
+    # docs/model.md lists 1.1667 T and 0.8333 T: these are take-off-to-take-off intervals. The
     # second flight lands at ~341 deg after 0.7420 T and sticks until arcsin(1/Gamma) = 13.774.
     res = orbit.result
     bottom = res.takeoff_wall == "bottom"
@@ -187,7 +188,7 @@ def test_v6_lid_periodicity(frequency, gamma, pk):
 @pytest.mark.parametrize("frequency, below, above", [(70.0, 19.25, 19.5), (50.0, 13.5, 13.75),
                                                      (100.0, 27.75, 28.0)])
 def test_v6_first_lid_contact(frequency, below, above):
-    # PHYSICS.md §4.3 (N = 1, h = 13 d): first lid contact in (below, above].
+    # docs/single_particle.md (N = 1, h = 13 d): first lid contact in (below, above].
     lo = orbit_period(frequency, below, free_height=H_FREE)
     hi = orbit_period(frequency, above, free_height=H_FREE)
     assert not lo.lid_contact and lo.first_lid_time is None
@@ -196,7 +197,7 @@ def test_v6_first_lid_contact(frequency, below, above):
 
 def test_v6_riding_the_lid_until_sin_drops_below_one_over_gamma():
     # At Gamma = 30 the particle lands on the lid inside the riding window and is released at
-    # pi - arcsin(1/Gamma) (PHYSICS.md §4.1).
+    # pi - arcsin(1/Gamma) (docs/single_particle.md).
     res = orbit_period(F, 30.0, free_height=H_FREE).result
     lid_stuck = (res.impact_wall == "lid") & res.stuck
     assert lid_stuck.any()

@@ -199,7 +199,8 @@ def test_dask_local_cluster_equals_in_process(reference, tmp_path):
 
 
 def test_single_particle_reference_closed_form():
-    """PHYSICS.md V5: completely inelastic ball, open plate: take-off arcsin(1/Gamma), flights."""
+    """docs/validation.md V5: completely inelastic ball, open plate: take-off arcsin(1/Gamma),
+    flights."""
     from taichi_grains.laws import ConstantRestitution
 
     expected = {1.5: (41.810, 0.56758), 2.5: (23.578, 0.85731), 5.5: (10.476, 1.85149),

@@ -1,4 +1,5 @@
-"""Statistical validation against hard-disk kinetic theory (PHYSICS.md §5, V12 and V14).
+"""Statistical validation against hard-disk kinetic theory
+(docs/validation.md#where-the-expected-numbers-come-from, V12 and V14).
 
 Minutes of CPU, so behind the ``validation`` marker: run with ``python -m pytest -m validation``.
 """
@@ -43,7 +44,8 @@ def test_elastic_collision_frequency_matches_enskog(eta):
     t_per_mass = np.mean(vel**2)
     rate = 2 * traj.metadata["counters"]["pair_collisions"] / (n * duration)
     expected = enskog_frequency(n / (c.width * c.height), D, t_per_mass)
-    # Event-driven MD gives 0.995-0.999 of Enskog here (PHYSICS.md §5); allow 3 % for the
+    # Event-driven MD gives 0.995-0.999 of Enskog here
+    # (docs/validation.md#where-the-expected-numbers-come-from); allow 3 % for the
     # time step and ~2e4 collisions of statistics.
     assert rate / expected == pytest.approx(1.0, abs=0.03)
 
@@ -52,7 +54,7 @@ def test_elastic_collision_frequency_matches_enskog(eta):
 def test_haff_cooling_law(e, tolerance):
     """V14: a homogeneously cooling gas at eta = 0.1, T(t) = T0 / (1 + t/tau0)^2 up to 1.5 tau0.
 
-    Event-driven MD gives T/T_Haff = 0.99-1.01 at e = 0.95 but 1.036-1.046 at e = 0.9 (PHYSICS.md
+    Event-driven MD gives T/T_Haff = 0.99-1.01 at e = 0.95 but 1.036-1.046 at e = 0.9 (docs/model.md
     §5, velocity correlations), so e = 0.9 gets 6 %. One run of 400 disks is not enough: the
     maximum of T/T_Haff over single runs spreads over 1.01-1.075 at e = 0.9 (4 initial states,
     engine revisions 3 and 4), so the ratio is averaged over 4 initial states."""

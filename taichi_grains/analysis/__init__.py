@@ -1,6 +1,6 @@
 """Analysis of recorded trajectories: NumPy/SciPy only, no Taichi.
 
-The paper's observables (Yue, Yan & Huang, sections 3-4; PHYSICS.md §7):
+The paper's observables (Yue, Yan & Huang, sections 3-4; docs/model.md#observables):
 
 * ``com_height``: c.m. height z_cm(t) [m];
 * ``power_spectrum`` / ``fit_gaussian_peak``: normalised spectrum P(f) and Gaussian peak fits;

@@ -1,4 +1,4 @@
-"""Centre-of-mass height of the whole layer (PHYSICS.md §7; paper, section 3, Fig. 2).
+"""Centre-of-mass height of the whole layer (docs/model.md#observables; paper, section 3, Fig. 2).
 
 z_cm(t) = (1/N) sum_i z_i(t), sampled at every recorded frame (M = 50 per cycle). The paper does
 not say in which frame; the lab frame is the default (the f_d/3 criterion does not depend on it),

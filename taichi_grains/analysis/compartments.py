@@ -3,13 +3,15 @@
 The container is cut into N_c = 50 vertical strips of width L_x / N_c (4 d in the paper); with x
 periodic, particle i is in strip j = floor((x_i mod L_x) / (L_x / N_c)).
 
-Granular temperature, **the paper's definition** (PHYSICS.md §7 and finding 5), per strip and
+Granular temperature, **the paper's definition** (docs/model.md#observables and finding 5), per
+strip and
 frame:
 
     vbar_j = sum_i v_i / N_j,        T_j = sum_i |v_i - vbar_j|^2 / N_j     [m^2/s^2]
 
 summed over **all** velocity components (v_x and v_z). In 2D this is 2 T_kin / m, twice the
-per-component kinetic temperature that the hard-disk kinetic theory (PHYSICS.md §5) uses, so it
+per-component kinetic temperature that the hard-disk kinetic theory
+(docs/validation.md#where-the-expected-numbers-come-from) uses, so it
 is *not* that quantity. The mean over strips is T_bar = (1/N_c') sum_j T_j, unweighted, over the
 N_c' strips holding at least ``min_count`` (default 2) particles; the paper does not say how it
 treats strips with fewer. The rescaled temperature is T~ = T_bar / v0^2 with

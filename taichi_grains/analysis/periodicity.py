@@ -1,4 +1,4 @@
-"""Period-n detection from the c.m.-height spectrum (paper, section 3; PHYSICS.md §7).
+"""Period-n detection from the c.m.-height spectrum (paper, section 3; docs/model.md#observables).
 
 The paper's criterion for period tripling, applied here to every n = 2..max_period: fit Gaussians
 to the peaks at f_d and at f_d/n; period n holds when
@@ -233,7 +233,8 @@ def classify_trajectory(traj, transient: float | None = None, frame: str = "lab"
                         **criterion) -> PeriodResult:
     """Period of a ``Trajectory``'s c.m. height in its steady state.
 
-    ``transient`` [s] is skipped (None: max(0.5 s, 35 cycles), PHYSICS.md finding 8); the sample
+    ``transient`` [s] is skipped (None: max(0.5 s, 35 cycles),
+    docs/model.md#choices-the-paper-leaves-open); the sample
     rate is M f and f_d = ``traj.config.frequency``. ``frame`` is "lab" or "container".
     """
     config = traj.config

@@ -1,6 +1,7 @@
 """Power spectrum of the c.m. height and Gaussian fits of its peaks (paper, section 3, Fig. 2).
 
-PHYSICS.md §7: P(f) = |FFT(z_cm - <z_cm>)|^2, "normalized". The paper does not say how it
+docs/model.md#observables: P(f) = |FFT(z_cm - <z_cm>)|^2, "normalized". The paper does not say how
+it
 normalises; here **P is divided by its maximum over f > 0**, so the tallest peak (in practice the
 driving frequency f_d) has P = 1. The frequency resolution is 1/T for T seconds of data (6.5 s of
 steady state gives 0.154 Hz) and the Nyquist frequency is M f / 2 = 25 f.
@@ -37,7 +38,8 @@ def power_spectrum(signal, sample_rate: float, transient_frames: int = 0,
         samples); if both are given the larger skip is used.
     window : str
         A ``scipy.signal.get_window`` name applied after removing the mean. ``"boxcar"`` (no
-        window, the plain periodogram of PHYSICS.md §7) is the default; ``"hann"`` reduces
+        window, the plain periodogram of docs/model.md#observables) is the default; ``"hann"``
+        reduces
         leakage at the cost of a peak about 1.5 bins wider.
     normalise : bool
         Divide by max P over f > 0 (default). ``False`` returns |FFT|^2 / (sum w^2 * fs), the

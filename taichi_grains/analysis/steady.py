@@ -1,7 +1,8 @@
 """Steady-state selection: which frames of a run are past the initial transient.
 
 The paper analyses the steady state "within 0.5 s", which it also calls "25 vibration cycles";
-at f = 70 Hz 0.5 s is 35 cycles, so PHYSICS.md finding 8 recommends a transient of
+at f = 70 Hz 0.5 s is 35 cycles, so docs/model.md#choices-the-paper-leaves-open recommends a
+transient of
 max(0.5 s, 35 cycles). That is the default here.
 """
 
@@ -13,7 +14,7 @@ DEFAULT_TRANSIENT_TIME = 0.5
 """Shortest default transient [s] (paper, section 4)."""
 
 DEFAULT_TRANSIENT_CYCLES = 35
-"""Default transient in driving cycles [-] (PHYSICS.md finding 8)."""
+"""Default transient in driving cycles [-] (docs/model.md#choices-the-paper-leaves-open)."""
 
 
 def default_transient(frequency: float | None) -> float:

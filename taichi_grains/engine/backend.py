@@ -14,7 +14,7 @@ _generation = 0
 
 def _cache_dir() -> str:
     # The offline-cache key ignores the two CPU threading flags set below, so kernels compiled
-    # with them need a cache directory of their own (PERFORMANCE.md, trap 2).
+    # with them need a cache directory of their own (docs/performance.md#traps-of-taichi-on-a-cpu).
     base = os.environ.get("TAICHI_GRAINS_CACHE",
                           os.path.join(os.path.expanduser("~"), ".cache", "taichi_grains"))
     return os.path.join(base, "ti_offline_cache_v1")
@@ -60,7 +60,7 @@ def init(arch: str = "cpu", threads: int | None = None, offline_cache: bool = Tr
         offline_cache_file_path=_cache_dir(),
         log_level=ti.WARN,
         # Without these two flags a parallel loop over fewer than ~512 systems runs on one
-        # thread (PERFORMANCE.md, trap 1).
+        # thread (docs/performance.md#traps-of-taichi-on-a-cpu).
         make_cpu_multithreading_loop=False,
         cpu_block_dim_adaptive=False,
     )

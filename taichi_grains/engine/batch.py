@@ -1,6 +1,6 @@
 """``BatchEngine``: B independent systems advanced by one fused Taichi kernel.
 
-One time step of one system (PHYSICS.md §6; paper, Methods):
+One time step of one system (docs/model.md; paper, Methods):
 
 1. exact ballistic drift under gravity, x wrapped into [0, L_x);
 2. a Verlet pair list (pairs closer than (1 + SKIN) d) built by sweep and prune along x
@@ -9,7 +9,8 @@ One time step of one system (PHYSICS.md §6; paper, Methods):
    since the last build, relative to a common shift (the mean displacement, predicted from the
    last step), add up to SKIN d, so no contact can be missed;
 3. ``n_sweeps`` Gauss-Seidel sweeps over the listed pairs in list order, each
-   overlapping and approaching pair gets the binary impulse of PHYSICS.md §2.1,
+   overlapping and approaching pair gets the binary impulse of
+   docs/model.md#smooth-binary-collision,
 
        v_i' = v_i - (1/2) [(1 + e_n) u_n n + (1 - e_t) g_t],   v_j' = v_j + (same),
 
@@ -20,14 +21,14 @@ One time step of one system (PHYSICS.md §6; paper, Methods):
 
 Overlap correction. ``backoff``: colliding bodies go back along their pre-impact relative path
 to the contact time tau and forward with the new velocities: r += (v' - v) tau for a pair (linear
-relative motion under uniform gravity, PHYSICS.md §6.2), a parabola with g and the wall's
-acceleration for a wall, where e is taken at the impact speed. For e = 1 this is the exact
+relative motion under uniform gravity, docs/model.md#overlap-correction), a parabola with g and
+the wall's acceleration for a wall, where e is taken at the impact speed. For e = 1 this is the exact
 reflection, so no energy is created (a clamp would lift the particle against gravity). ``push``:
 no back-off. In both modes a residual overlap is removed by moving both partners apart by half
 the overlap along n (centre of mass and potential energy unchanged) and by clamping to walls;
 pair overlaps below 64 eps d^2 in r^2 (f64 round-off, e.g. right after a back-off) are left alone.
 
-Rest rule: impacts slower than ``v_rest`` get e = 0 (PHYSICS.md finding 2).
+Rest rule: impacts slower than ``v_rest`` get e = 0 (docs/model.md#rest-rule).
 
 Rough spheres (``rough=True``, compiled in only then, so the smooth kernel is unchanged): each
 sphere also spins about +y with omega, and impacts follow the three-parameter rule of
@@ -46,8 +47,8 @@ applied (so a grain resting on the bottom feels mu g per unit time, as in the co
 The systems loop is the only parallel loop; everything inside a system is serial (the sequential
 resolution needs it, and 35 KB of state is L1/L2-resident), so the result is bitwise
 reproducible for a given backend whatever the thread count. Many steps and frames run per launch
-(launch overhead ~12 us would exceed a ~16 us step; PERFORMANCE.md trap 1). Geometry sizes are
-compile-time constants (trap 4).
+(launch overhead ~12 us would exceed a ~16 us step; docs/performance.md#traps-of-taichi-on-a-cpu).
+Geometry sizes are compile-time constants (runtime integers in index arithmetic are slower).
 """
 
 
@@ -72,7 +73,8 @@ STATUS_MESSAGES = {
 # Verlet skin [diameters]: pairs closer than d (1 + SKIN) are listed; the list is rebuilt once
 # the two largest displacements since the last build add up to SKIN d, so no contact is missed.
 SKIN = 0.5
-# Pair-list capacity per particle; half-stencil neighbours within 1.5 d are <= 3 in a packing.
+# Pair-list capacity per particle: non-overlapping disks have at most 9 neighbours within
+# 1.5 d (4.5 pairs per particle), so only a broken-down, massively overlapping state overflows.
 PAIRS_PER_PARTICLE = 8
 TOO_FAST_FRACTION = 0.25
 BIG = 1e300  # |value| below this, else NaN or infinite
@@ -474,7 +476,7 @@ class BatchEngine:
                         else:
                             gtx = gx - un * nx_
                             gtz = gz - un * nz_
-                            # Equal masses: mu/m = 1/2 (PHYSICS.md §2.1).
+                            # Equal masses: mu/m = 1/2 (docs/model.md#smooth-binary-collision).
                             jx = 0.5 * ((1.0 + e) * un * nx_ + (1.0 - e_t) * gtx)
                             jz = 0.5 * ((1.0 + e) * un * nz_ + (1.0 - e_t) * gtz)
                             energy -= 0.25 * ((1.0 - e * e) * un * un
@@ -487,7 +489,8 @@ class BatchEngine:
                         virial += d * 0.5 * (1.0 + e) * vn
                         if backoff != 0:
                             # Time since contact along the pre-impact relative path:
-                            # |dr - g tau| = d, with c = |dr|^2 - d^2 < 0 (PHYSICS.md §6.2).
+                            # |dr - g tau| = d, with c = |dr|^2 - d^2 < 0
+                            # (docs/model.md#overlap-correction).
                             a = gx * gx + gz * gz
                             num = gdr + ti.sqrt(ti.max(gdr * gdr - a * (r2 - d2), 0.0))
                             # tau = min(max(num / a, 0), dt). In dense clusters most overlaps
@@ -531,7 +534,8 @@ class BatchEngine:
         @ti.func
         def wall_impact(b, i, zw, vw, omega, dt, e_t, v_rest, g, kind, a0, a1, a2, backoff,
                         mu, beta0, q_ratio, q_mass, spin_wall):
-            # Bottom or lid impact of particle i, relative to the moving wall (PHYSICS.md §2.2).
+            # Bottom or lid impact of particle i, relative to the moving wall
+            # (docs/model.md#wall-impact).
             z_bottom = zw + r
             z_lid = zw + Lz - r
             zi = ti.cast(z[b, i], ti.f64)

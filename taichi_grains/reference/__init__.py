@@ -3,14 +3,14 @@
 Nothing here imports Taichi. Modules:
 
 * :mod:`.single_particle`: one particle in the vibrated container, event by event with root
-  finding (PHYSICS.md §4): :func:`simulate_ball`, :func:`orbit_period` and the closed-form
+  finding (docs/single_particle.md): :func:`simulate_ball`, :func:`orbit_period` and the closed-form
   thresholds of the completely inelastic ball.
 * :mod:`.binary`: exact pair and wall collision operators and the in-step contact time
-  (PHYSICS.md §2.1, §2.2, §6.2).
+  (docs/model.md#smooth-binary-collision, §6.2).
 * :mod:`.rough`: the rough-sphere impact rule (Coulomb friction with rotation) and the cooling
   spin ratio of a rough gas from sampled binary collisions (docs/model.md#rough-spheres).
 * :mod:`.kinetic`: 2D hard-disk kinetic theory, Henderson EOS, Enskog frequency, Haff's law
-  (PHYSICS.md §5).
+  (docs/validation.md#where-the-expected-numbers-come-from).
 """
 
 from .binary import (

@@ -1,6 +1,7 @@
-"""Exact binary and wall collision operators for smooth disks without rotation (PHYSICS.md §2).
+"""Exact binary and wall collision operators for smooth disks without rotation (docs/model.md).
 
-Pair operator (PHYSICS.md §2.1): with n = (r_i - r_j)/|r_i - r_j|, g = v_i - v_j,
+Pair operator (docs/model.md#smooth-binary-collision): with n = (r_i - r_j)/|r_i - r_j|, g = v_i -
+v_j,
 u_n = g.n (< 0 when approaching), g_t = g - u_n n and mu = m_i m_j / (m_i + m_j),
 
     v_i' = v_i - (mu/m_i) [(1 + e_n) u_n n + (1 - e_t) g_t]
@@ -9,10 +10,12 @@ u_n = g.n (< 0 when approaching), g_t = g - u_n n and mu = m_i m_j / (m_i + m_j)
 so u_n' = -e_n u_n, g_t' = e_t g_t, momentum is conserved exactly and
 Delta E = -(mu/2) [(1 - e_n^2) u_n^2 + (1 - e_t^2) |g_t|^2].
 
-Wall operator (PHYSICS.md §2.2): the container is infinitely massive; with u = v - w and the
+Wall operator (docs/model.md#wall-impact): the container is infinitely massive; with u = v - w and
+the
 normal n pointing into the domain, v' = v - (1 + e_n) u_n n - (1 - e_t) u_t.
 
-Contact time (PHYSICS.md §6.2): under uniform gravity the relative motion is linear,
+Contact time (docs/model.md#overlap-correction): under uniform gravity the relative motion is
+linear,
 dr(t) = dr + dv t, so the contact |dr(t)| = d is a quadratic in t.
 
 All functions broadcast over leading axes; vectors are the last axis (2 components in x-z, any
@@ -62,7 +65,7 @@ def contact_frame(r_i, r_j, v_i, v_j):
 def binary_collision(r_i, r_j, v_i, v_j, m_i=1.0, m_j=1.0, e_n=1.0, e_t=1.0, *,
                      only_approaching: bool = True, diameter: float | None = None,
                      density: float | None = None):
-    """Post-collision velocities of two smooth disks (PHYSICS.md §2.1).
+    """Post-collision velocities of two smooth disks (docs/model.md#smooth-binary-collision).
 
     Parameters
     ----------
@@ -77,7 +80,8 @@ def binary_collision(r_i, r_j, v_i, v_j, m_i=1.0, m_j=1.0, e_n=1.0, e_t=1.0, *,
     e_t : float or array
         Tangential coefficient of restitution [-]; 1 is smooth.
     only_approaching : bool
-        Apply the operator only to pairs with u_n < 0 (PHYSICS.md §2.1); others are returned
+        Apply the operator only to pairs with u_n < 0 (docs/model.md#smooth-binary-collision);
+        others are returned
         unchanged.
     diameter, density : float
         Passed to a law [m], [kg/m^3].
@@ -126,7 +130,7 @@ def collision_energy_change(m_i, m_j, u_n, g_t, e_n, e_t=1.0):
 
 def wall_collision(v, wall_velocity, normal, e_n=1.0, e_t=1.0, *, only_approaching: bool = True,
                    diameter: float | None = None, density: float | None = None):
-    """Post-impact velocity against an infinitely massive wall (PHYSICS.md §2.2).
+    """Post-impact velocity against an infinitely massive wall (docs/model.md#wall-impact).
 
     v' = v - (1 + e_n) u_n n - (1 - e_t) u_t with u = v - w, u_n = u.n, u_t = u - u_n n.
 
@@ -162,7 +166,8 @@ def wall_collision(v, wall_velocity, normal, e_n=1.0, e_t=1.0, *, only_approachi
 
 
 def container_motion(t, frequency: float, gamma: float, gravity: float = 9.81):
-    """Container displacement and velocity, z_w = A sin(omega t), dz_w/dt (PHYSICS.md §3).
+    """Container displacement and velocity, z_w = A sin(omega t), dz_w/dt
+    (docs/model.md#geometry-and-driving).
 
     Parameters
     ----------
@@ -186,10 +191,11 @@ def container_motion(t, frequency: float, gamma: float, gravity: float = 9.81):
 
 
 def contact_time(dr, dv, d):
-    """Time t at which |dr + dv t| = d along straight relative paths (PHYSICS.md §6.2) [s].
+    """Time t at which |dr + dv t| = d along straight relative paths
+    (docs/model.md#overlap-correction) [s].
 
     t_c = (-b - sqrt(b^2 - |dv|^2 (|dr|^2 - d^2))) / |dv|^2 with b = dr.dv, evaluated in the
-    cancellation-free form c / (-b + sqrt(D)) when b < 0 (PHYSICS.md §6.2).
+    cancellation-free form c / (-b + sqrt(D)) when b < 0 (docs/model.md#overlap-correction).
 
     Parameters
     ----------

@@ -1,8 +1,9 @@
-"""Hard-disk kinetic theory in 2D: closed forms used as validation targets (PHYSICS.md §5).
+"""Hard-disk kinetic theory in 2D: closed forms used as validation targets
+(docs/validation.md#where-the-expected-numbers-come-from).
 
 Temperatures here are *per component*: ``t_per_mass`` = T/m = <v_x^2> [m^2/s^2]. The paper's
 compartment temperature sums both components, T_paper = <|v - v_bar|^2> = 2 T/m in 2D
-(PHYSICS.md finding 5); convert with :func:`per_component_temperature`.
+(docs/model.md); convert with :func:`per_component_temperature`.
 
 * Henderson equation of state (Henderson, Mol. Phys. 30, 971 (1975)):
   Z = P A / (N T) = (1 + eta^2/8) / (1 - eta)^2.
@@ -76,7 +77,8 @@ def pair_collision_rate(number_density, diameter: float, t_per_mass):
 
 
 def haff_inverse_time(restitution: float, number_density, diameter: float, t0_per_mass):
-    """1/tau0 = (1 - e^2) omega_E(T0) / 4 [1/s] (PHYSICS.md §5, 2D)."""
+    """1/tau0 = (1 - e^2) omega_E(T0) / 4 [1/s]
+    (docs/validation.md#where-the-expected-numbers-come-from, 2D)."""
     return (1.0 - restitution**2) * enskog_frequency(number_density, diameter, t0_per_mass) / 4.0
 
 
@@ -100,7 +102,8 @@ def sonine_a2(restitution: float, dimension: int = 2) -> float:
     """Sonine coefficient a2 of the homogeneous cooling state (van Noije & Ernst 1998) [-].
 
     a2 = 16 (1 - e)(1 - 2 e^2) / [9 + 24 d - e (41 - 8 d) + 30 e^2 (1 - e)]; it changes the
-    cooling rate by (1 + 3 a2 / 16), about 0.5 % at e = 0.9 (PHYSICS.md §5).
+    cooling rate by (1 + 3 a2 / 16), about 0.5 % at e = 0.9
+    (docs/validation.md#where-the-expected-numbers-come-from).
     """
     e, d = restitution, dimension
     return 16.0 * (1.0 - e) * (1.0 - 2.0 * e * e) / (

@@ -1,17 +1,21 @@
-"""Exact event-driven single particle in the vibrated container (PHYSICS.md §4).
+"""Exact event-driven single particle in the vibrated container (docs/single_particle.md).
 
 One point-like particle of diameter d moves in x-z under gravity between the container bottom and
 (optionally) the lid, which move together, z_w(t) = A sin(omega t), A = Gamma g / omega^2
-(PHYSICS.md §3). The centre touches the bottom at z_w + d/2 and the lid at z_w + L_z - d/2
-(PHYSICS.md §2.2). Between impacts the motion is an exact parabola, so the only numerical step is
-the root of "gap = 0": bracketed on a fine grid and refined by Brent's method (PHYSICS.md §4.1).
+(docs/model.md#geometry-and-driving). The centre touches the bottom at z_w + d/2 and the lid at z_w
++ L_z - d/2
+(docs/model.md#wall-impact). Between impacts the motion is an exact parabola, so the only numerical
+step is
+the root of "gap = 0": bracketed on a fine grid and refined by Brent's method
+(docs/single_particle.md).
 
-Internally the solver uses the dimensionless units of PHYSICS.md §4.1: tau = omega t, lengths in
+Internally the solver uses the dimensionless units of docs/single_particle.md: tau = omega t,
+lengths in
 g/omega^2, velocities in g/omega, so that the bottom is Z_b = Gamma sin tau and the lid
 Z_b + H with H = h omega^2 / g (h = L_z - d, the free height). Time is kept as an integer cycle
 count plus a phase in [0, 2 pi), so phases stay accurate to ~1e-15 rad over long runs.
 
-Impact rules (PHYSICS.md §2.2, §4.1), with e = law.coefficient(|u_n|) and u_n the velocity
+Impact rules (docs/model.md#wall-impact, §4.1), with e = law.coefficient(|u_n|) and u_n the velocity
 relative to the moving wall:
 
 * e > 0 and |u_n| >= v_rest: rebound, u_n' = -e u_n.
@@ -24,7 +28,8 @@ relative to the moving wall:
     if it lands where sin tau < 1/Gamma.
 
 The rest cut-off ``v_rest`` ends the infinite sequence of ever smaller bounces that any law with
-e -> e_0 > 0 as v -> 0 produces in finite time (inelastic collapse; PHYSICS.md §6.5).
+e -> e_0 > 0 as v -> 0 produces in finite time (inelastic collapse;
+docs/model.md#inelastic-collapse).
 
 Public functions: :func:`simulate_ball`, :func:`orbit_period` and the closed forms of §4.2
 (:func:`takeoff_phase`, :func:`locked_onset`, :func:`unlock_threshold`,
@@ -51,7 +56,7 @@ WALL_NAMES = {BOTTOM: "bottom", LID: "lid"}
 # the sticking window, rebounded (e > 0), or started in mid-air by the initial condition.
 DEPART_RELEASE, DEPART_IMMEDIATE, DEPART_BOUNCE = "release", "immediate", "bounce"
 
-# Flight-root bracketing grid in tau (PHYSICS.md §4.1 uses 1e-3).
+# Flight-root bracketing grid in tau (docs/single_particle.md uses 1e-3).
 DEFAULT_GRID_STEP = 1.0e-3
 # brentq absolute tolerance in tau; its default relative tolerance (4 eps) dominates for s > 1e-3.
 _XTOL = 1.0e-15
@@ -61,7 +66,7 @@ _XTOL = 1.0e-15
 def takeoff_phase(gamma: float) -> float:
     """Take-off phase phi_0 = arcsin(1/Gamma) of a particle resting on the plate [rad].
 
-    PHYSICS.md §4.1: the plate's acceleration -Gamma g sin(omega t) falls below -g there.
+    docs/single_particle.md: the plate's acceleration -Gamma g sin(omega t) falls below -g there.
 
     Parameters
     ----------
@@ -75,7 +80,7 @@ def takeoff_phase(gamma: float) -> float:
 
 
 def locked_onset(k: int) -> float:
-    """Gamma_k^lo, where the locked period-k orbit starts (PHYSICS.md §4.2) [-].
+    """Gamma_k^lo, where the locked period-k orbit starts (docs/single_particle.md) [-].
 
     Root of 2 sqrt(Gamma^2 - 1) = (2k - 1) pi - 2 arcsin(1/Gamma): the flight from take-off at
     arcsin(1/Gamma) then lands exactly at the end of the sticking window, pi - arcsin(1/Gamma),
@@ -99,12 +104,13 @@ def locked_onset(k: int) -> float:
 
 
 def unlock_threshold(k: int) -> float:
-    """sqrt(k^2 pi^2 + 1): the locked period-k orbit unlocks (PHYSICS.md §4.2) [-]."""
+    """sqrt(k^2 pi^2 + 1): the locked period-k orbit unlocks (docs/single_particle.md) [-]."""
     return math.sqrt(k * k * math.pi**2 + 1.0)
 
 
 def period_doubling_threshold(k: int) -> float:
-    """sqrt(k^2 pi^2 + 4): the non-locked period-k orbit period-doubles (PHYSICS.md §4.2) [-]."""
+    """sqrt(k^2 pi^2 + 4): the non-locked period-k orbit period-doubles (docs/single_particle.md)
+    [-]."""
     return math.sqrt(k * k * math.pi**2 + 4.0)
 
 
@@ -125,7 +131,7 @@ def nonlocked_multiplier(gamma: float, k: int) -> float:
 
 
 def open_plate_thresholds(k_max: int = 3) -> np.ndarray:
-    """Sorted open-plate bifurcation values for k = 1..k_max (PHYSICS.md finding 3, §4.2) [-].
+    """Sorted open-plate bifurcation values for k = 1..k_max (docs/model.md, §4.2) [-].
 
     The union of sqrt(k^2 pi^2 + 1), sqrt(k^2 pi^2 + 4) for k <= k_max and Gamma_k^lo for
     2 <= k <= k_max + 1: 3.2969, 3.7242, 4.6033, 6.3623, 6.5938, 7.7897, 9.4777, 9.6346, ...
@@ -137,7 +143,7 @@ def open_plate_thresholds(k_max: int = 3) -> np.ndarray:
 
 
 def lid_touch_estimate(frequency: float, free_height: float, gravity: float = 9.81) -> float:
-    """Gamma at which the plate's peak velocity v0 equals sqrt(2 g h) (PHYSICS.md §4.3) [-].
+    """Gamma at which the plate's peak velocity v0 equals sqrt(2 g h) (docs/single_particle.md) [-].
 
     The rule of thumb of §4.3 puts the first lid contact about 1 below this value.
 
@@ -397,7 +403,7 @@ def simulate_ball(
     grid_step: float = DEFAULT_GRID_STEP,
     max_events: int = 2_000_000,
 ) -> BallResult:
-    """Event-driven trajectory of one particle in the vibrated container (PHYSICS.md §4).
+    """Event-driven trajectory of one particle in the vibrated container (docs/single_particle.md).
 
     Parameters
     ----------
@@ -428,7 +434,7 @@ def simulate_ball(
     v_rest : float
         Rest cut-off: impacts slower than this (relative to the wall) are plastic [m/s].
     grid_step : float
-        Root-bracketing grid in omega t [rad] (PHYSICS.md §4.1: 1e-3).
+        Root-bracketing grid in omega t [rad] (docs/single_particle.md: 1e-3).
     max_events : int
         Safety limit on the number of impacts [-].
     """
@@ -662,7 +668,8 @@ def orbit_period(
     tolerance: float = 1.0e-7,
     grid_step: float = DEFAULT_GRID_STEP,
 ) -> OrbitResult:
-    """Period P and bottom take-offs per period k of the attractor (PHYSICS.md §4.2-4.3, V5b, V6).
+    """Period P and bottom take-offs per period k of the attractor (docs/single_particle.md, V5b,
+    V6).
 
     Runs ``n_transient`` cycles, then samples the state (z, v) stroboscopically at the start of
     each of the next ``n_measure`` cycles; P is the smallest shift with state(m + P) = state(m)

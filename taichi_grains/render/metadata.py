@@ -1,6 +1,7 @@
 """Provenance for every output: the configs that made a figure, embedded and in a sidecar.
 
-DESIGN.md: "Every output file embeds the config that made it, so a PNG or NPZ can be traced and
+docs/architecture.md: "Every output file embeds the config that made it, so a PNG or NPZ can be
+traced and
 rerun." A figure saved with ``save_figure`` carries
 
 * in a PNG, a text chunk ``taichi_grains`` holding the provenance JSON (read it back with

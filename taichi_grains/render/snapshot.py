@@ -104,7 +104,8 @@ def render_snapshots_stack(sources: Sequence, frame: int, path: str | os.PathLik
     ``container_z`` (one entry per source) and the geometry through ``config`` or
     ``width``/``height``/``diameter`` [m]. ``labels`` head each panel. ``kinks`` (one
     ``analysis.KinkResult`` or None per panel) labels the regions of different collision cycle
-    I, II, ... at ``kink_time`` [s] above that panel, as the paper's Fig. 1 caption does
+    I, II, ... at ``kink_time`` [s] in the strip below the bottom wall, as the paper's Fig. 1
+    caption does
     (``render.draw_region_labels``). Returns ``path``.
     """
     sources = list(sources)
