@@ -387,8 +387,9 @@ def write_report(md_path: str, scored, table, preds, meta) -> None:
              "Written by `python scenes/model_closure.py` "
              f"({'QUICK smoke test' if meta['quick'] else 'full length'}; "
              f"{meta['duration']:g} s per run, transient {meta['transient']:g} s, seeds "
-             f"{meta['seeds']}, engine revision {meta['engine_revision']}, "
-             f"{meta['wall_seconds']:.0f} s wall time). The paper: T~_dry = 0.061, T~_wet = "
+             f"{meta['seeds']}, engine revision {meta['engine_revision']}; {meta['runs']} runs"
+             f" in {meta['run_seconds_2_cores']:.0f} s on 2 cores, this invocation"
+             f" {meta['wall_seconds']:.0f} s). The paper: T~_dry = 0.061, T~_wet = "
              "0.039, ratio ≈ 1.56, dry fluctuating more, period 3 dry and wet, persistent "
              "traveling kinks in wet, none in dry. A check passes by majority over seeds; "
              "kinks are `analysis.detect_kinks` (docs/kinks.md): persistent = present in ≥ 50 %"
@@ -470,9 +471,16 @@ def main(argv=None) -> int:
             chosen.append(stated_units[0])
         for closure in chosen:
             preds.append(predict(data_dir, closure, base, args.quick))
+    # Engine time of every run made (each sweep row's share of its batch), also when resumed.
+    sweeps = [os.path.join(data_dir, f) for f in sorted(os.listdir(data_dir))
+              if f.endswith(".npz")]
+    compute = sum(r.get("wall_seconds", 0.0) for path in sweeps
+                  for r in tg.SweepResult.load(path).rows)
+    runs = sum(len(tg.SweepResult.load(path).rows) for path in sweeps)
     meta = {"quick": args.quick, "duration": duration, "transient": transient,
             "seeds": seeds, "engine_revision": tg.config.ENGINE_REVISION,
-            "wall_seconds": time.perf_counter() - t0}
+            "wall_seconds": time.perf_counter() - t0, "runs": runs,
+            "run_seconds_2_cores": compute}
     md = os.path.join(out_dir, "model_closure.md")
     write_report(md, scored, table, preds, meta)
     doc = {"meta": meta, "paper": PAPER,

@@ -22,9 +22,9 @@ One time step of one system (docs/model.md; paper, Methods):
 Overlap correction. ``backoff``: colliding bodies go back along their pre-impact relative path
 to the contact time tau and forward with the new velocities: r += (v' - v) tau for a pair (linear
 relative motion under uniform gravity, docs/model.md#overlap-correction), a parabola with g and
-the wall's acceleration for a wall, where e is taken at the impact speed. For e = 1 this is the exact
-reflection, so no energy is created (a clamp would lift the particle against gravity). ``push``:
-no back-off. In both modes a residual overlap is removed by moving both partners apart by half
+the wall's acceleration for a wall, where e is taken at the impact speed. For e = 1 this is the
+exact reflection, so no energy is created (a clamp would lift the particle against gravity).
+``push``: no back-off. In both modes a residual overlap is removed by moving both partners apart by half
 the overlap along n (centre of mass and potential energy unchanged) and by clamping to walls;
 pair overlaps below 64 eps d^2 in r^2 (f64 round-off, e.g. right after a back-off) are left alone.
 
