@@ -24,9 +24,10 @@ to the contact time tau and forward with the new velocities: r += (v' - v) tau f
 relative motion under uniform gravity, docs/model.md#overlap-correction), a parabola with g and
 the wall's acceleration for a wall, where e is taken at the impact speed. For e = 1 this is the
 exact reflection, so no energy is created (a clamp would lift the particle against gravity).
-``push``: no back-off. In both modes a residual overlap is removed by moving both partners apart by half
-the overlap along n (centre of mass and potential energy unchanged) and by clamping to walls;
-pair overlaps below 64 eps d^2 in r^2 (f64 round-off, e.g. right after a back-off) are left alone.
+``push``: no back-off. In both modes a residual overlap is removed by moving both partners
+apart by half the overlap along n (centre of mass and potential energy unchanged) and by
+clamping to walls; pair overlaps below 64 eps d^2 in r^2 (f64 round-off, e.g. right after a
+back-off) are left alone.
 
 Rest rule: impacts slower than ``v_rest`` get e = 0 (docs/model.md#rest-rule).
 
