@@ -69,3 +69,12 @@ def test_paper_reference_point_in_both_models():
         tg.SimulationConfig.paper("wet", "best")
     with pytest.raises(ConfigError, match=r"paper\(law='damp'\) is invalid"):
         tg.SimulationConfig.paper("damp")
+
+
+def test_run_metadata_records_the_backend_actually_used():
+    c = tg.SimulationConfig(n_particles=1, duration=1e-3)
+    traj = tg.simulate(c, initial_state=tg.InitialState(np.array([[4e-3, 4e-3]])))
+    backend = traj.metadata["backend"]
+    assert backend["arch"] == "cpu"  # what was asked for
+    assert backend["actual_arch"] in ("x64", "arm64")  # what Taichi started
+    assert backend["actual_threads"] >= 1

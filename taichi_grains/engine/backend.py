@@ -47,7 +47,7 @@ def init(arch: str = "cpu", threads: int | None = None, offline_cache: bool = Tr
         raise ValueError(f"init(threads={threads!r}) is invalid: threads must be None or an"
                          " integer >= 1.")
     wanted = {"arch": arch, "threads": threads, "offline_cache": offline_cache, "debug": debug}
-    if _current == wanted:
+    if _current is not None and all(_current[k] == v for k, v in wanted.items()):
         return dict(_current)
     if _current is not None:
         ti.reset()
@@ -67,7 +67,14 @@ def init(arch: str = "cpu", threads: int | None = None, offline_cache: bool = Tr
     if threads is not None:
         kwargs["cpu_max_num_threads"] = threads
     ti.init(**kwargs)
-    _current = wanted
+    _current = dict(wanted)
+    # What Taichi actually started (a GPU request can fall back to the CPU): recorded in every
+    # run's metadata next to what was asked for.
+    from taichi.lang import impl
+
+    cfg = impl.current_cfg()
+    _current["actual_arch"] = str(cfg.arch).removeprefix("Arch.")
+    _current["actual_threads"] = int(cfg.cpu_max_num_threads)
     _generation += 1
     return dict(_current)
 
