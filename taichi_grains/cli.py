@@ -164,6 +164,24 @@ def _simulate_parser(sub):
         description="Run one system. Flags override --config; unset fields keep their"
                     " defaults. Output .h5 is streamed to disk as frames are made (recommended:"
                     " an interrupted or failed run keeps its frames); .npz is written at the end.")
+    _add_config_flags(p)
+    run = p.add_argument_group("run")
+    run.add_argument("--arch", default="cpu", help="Taichi backend (cpu, cuda, ...)")
+    run.add_argument("--threads", type=int, default=None,
+                     help="CPU threads (default: all cores; one system runs on one thread)")
+    run.add_argument("--out", required=True,
+                     help="output file: .h5 (streamed to disk, recommended) or .npz (in memory)")
+    run.add_argument("--compression", choices=["gzip", "none"], default=None,
+                     help=".h5 only: gzip (default; about a quarter smaller, ~40 MB/s of frames"
+                          " of CPU time) or none")
+    run.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    p.set_defaults(handler=_cmd_simulate)
+    return p
+
+
+def _add_config_flags(p) -> None:
+    """--config, one flag per scalar SimulationConfig field, and the law and friction flags
+    (shared by simulate and sweep)."""
     p.add_argument("--config", default=None, metavar="FILE",
                    help="start from this JSON file (SimulationConfig.to_dict() form; missing"
                         " fields keep their defaults) or the config of a saved run"
@@ -189,18 +207,109 @@ def _simulate_parser(sub):
                           default=argparse.SUPPRESS, metavar="FLOAT",
                           help=f"{who}: tangential restitution of a sticking contact [-]"
                                f" (default {CoulombFriction().beta0})")
+
+
+# ----------------------------------------------------------------------------- sweep
+def _sweep_parser(sub):
+    p = sub.add_parser(
+        "sweep", help="a resumable grid of runs around a base config (tg.sweep)",
+        description="Run the cartesian product of the grid around the base config (--config"
+                    " and the field flags) and write a resumable CSV/NPZ table with the period"
+                    " class, T~ and the kink columns of every point. Rerunning the same command"
+                    " resumes it.")
+    _add_config_flags(p)
+    g = p.add_argument_group("grid")
+    g.add_argument("--grid", action="append", default=[], metavar="FIELD=V1,V2,...",
+                   help="a SimulationConfig field and its values, e.g. --grid gamma=10,20,30"
+                        " (repeat for more fields; 'none' for None)")
+    g.add_argument("--grid-file", default=None, metavar="FILE",
+                   help="a JSON or TOML file mapping fields to lists of values, e.g."
+                        " {\"gamma\": [10, 20], \"seed\": [1, 2]}")
     run = p.add_argument_group("run")
-    run.add_argument("--arch", default="cpu", help="Taichi backend (cpu, cuda, ...)")
-    run.add_argument("--threads", type=int, default=None,
-                     help="CPU threads (default: all cores; one system runs on one thread)")
-    run.add_argument("--out", required=True,
-                     help="output file: .h5 (streamed to disk, recommended) or .npz (in memory)")
-    run.add_argument("--compression", choices=["gzip", "none"], default=None,
-                     help=".h5 only: gzip (default; about a quarter smaller, ~40 MB/s of frames"
-                          " of CPU time) or none")
+    run.add_argument("--out", required=True, help="output stem (writes <out>.csv, <out>.npz)")
+    run.add_argument("--batch-size", type=int, default=None,
+                     help="systems per engine (default: the CPU cores)")
+    run.add_argument("--threads", type=int, default=None, help="CPU threads (default: all)")
+    run.add_argument("--transient", type=float, default=None,
+                     help="time skipped before the analysis [s] (default: max(0.5 s, 35"
+                          " cycles))")
     run.add_argument("--no-progress", action="store_true", help="hide the progress bar")
-    p.set_defaults(handler=_cmd_simulate)
+    p.set_defaults(handler=_cmd_sweep)
     return p
+
+
+def _grid_value(field: str, text: str):
+    kinds = {name: (kind, optional) for name, kind, optional in _scalar_fields()}
+    if field not in kinds:
+        raise ConfigError(f"--grid {field}=...: {field!r} is not a scalar SimulationConfig"
+                          f" field; use one of {sorted(kinds)} (laws and friction: sweep them"
+                          " from Python with tg.sweep).")
+    kind, optional = kinds[field]
+    if optional and text.strip().lower() == "none":
+        return None
+    try:
+        if kind is bool:
+            return {"true": True, "false": False}[text.strip().lower()]
+        return kind(text)
+    except (ValueError, KeyError):
+        raise ConfigError(f"--grid {field}={text}: {text!r} is not a {kind.__name__}; give"
+                          f" values like {field}=" + ("true,false" if kind is bool else
+                                                       "10,20,30")) from None
+
+
+def _grid_from_args(a) -> dict:
+    grid: dict = {}
+    if a.grid_file:
+        path = a.grid_file
+        try:
+            if path.endswith(".toml"):
+                import tomllib
+
+                with open(path, "rb") as handle:
+                    data = tomllib.load(handle)
+            else:
+                with open(path, encoding="utf-8") as handle:
+                    data = json.load(handle)
+        except (OSError, ValueError) as err:
+            raise ConfigError(f"--grid-file {path} cannot be read ({err}); expected a JSON or"
+                              " TOML table of fields to lists, e.g. {\"gamma\": [10, 20]}.")\
+                from None
+        if not isinstance(data, dict) or not all(isinstance(v, list) for v in data.values()):
+            raise ConfigError(f"--grid-file {path} must map each field to a list of values,"
+                              " e.g. {\"gamma\": [10, 20]}.")
+        for field, values in data.items():
+            grid[field] = [_grid_value(field, str(v)) if not isinstance(v, (int, float))
+                           or isinstance(v, bool) else v for v in values]
+    for item in a.grid:
+        field, sep, values = item.partition("=")
+        if not sep or not values:
+            raise ConfigError(f"--grid {item!r} is invalid: write FIELD=V1,V2,... e.g."
+                              " --grid gamma=10,20,30.")
+        grid[field.strip()] = [_grid_value(field.strip(), v) for v in values.split(",")]
+    if not grid:
+        raise ConfigError("sweep needs a grid: --grid FIELD=V1,V2,... or --grid-file FILE.")
+    return grid
+
+
+def _cmd_sweep(args) -> int:
+    from . import driver
+    from .sweep import sweep
+
+    base = _config_from_args(args)
+    grid = _grid_from_args(args)
+    try:
+        driver.init(threads=args.threads)
+    except ValueError as err:
+        raise ConfigError(str(err)) from None
+    result = sweep(base, out=args.out, batch_size=args.batch_size,
+                   progress=not args.no_progress, transient=args.transient, **grid)
+    keys = list(grid)
+    print(" ".join(f"{k:>12}" for k in keys) + "  period   T~_mean  kink windows")
+    for row in result.rows:
+        print(" ".join(f"{row[k]!s:>12}" for k in keys)
+              + f"  {row['period']:>6}  {row['T_mean']:8.4f}  {row.get('kink_fraction', 0):.2f}")
+    print(f"wrote {result.path}.csv and {result.path}.npz ({len(result.rows)} points)")
+    return 0
 
 
 # ----------------------------------------------------------------------------- config
@@ -564,6 +673,7 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"taichi_grains {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
     _simulate_parser(sub)
+    _sweep_parser(sub)
     p = _file_parser(sub, "analyse", "period, steady T~ and kinks of a saved run; spectrum PNG",
                      _cmd_analyse, aliases=["analyze"])
     p.add_argument("--transient", type=float, default=None,

@@ -357,3 +357,28 @@ def test_analyse_of_a_wrong_file_is_one_error_line(tmp_path, capsys):
     assert cli.main(["analyse", str(text)]) == 2
     lines = error_lines(capsys.readouterr().err)
     assert len(lines) == 1 and str(text) in lines[0] and "is a text file" in lines[0]
+
+
+def test_sweep_subcommand_runs_a_grid_from_flags_and_a_toml_file(tmp_path):
+    """`sweep` builds the grid from --grid flags and a TOML file, writes the resumable table,
+    and a rerun resumes it (no point runs twice)."""
+    grid = tmp_path / "grid.toml"
+    grid.write_text("gamma = [10.0, 20.0]\n")
+    out = str(tmp_path / "s")
+    args = ["sweep", "--n-particles", "60", "--width", "0.032", "--duration", "0.3",
+            "--transient", "0.1", "--grid-file", str(grid), "--grid", "seed=1,2", "--out",
+            out, "--no-progress"]
+    first = subprocess.run([sys.executable, "-m", "taichi_grains", *args], capture_output=True,
+                           text=True, timeout=300)
+    assert first.returncode == 0, first.stderr[-2000:]
+    result = tg.SweepResult.load(out)
+    assert result.complete and len(result.rows) == 4
+    assert sorted((r["gamma"], r["seed"]) for r in result.rows) == [
+        (10.0, 1), (10.0, 2), (20.0, 1), (20.0, 2)]
+    assert result.base_config.n_particles == 60
+    again = subprocess.run([sys.executable, "-m", "taichi_grains", *args], capture_output=True,
+                           text=True, timeout=300)
+    assert again.returncode == 0 and "4 points" in again.stdout
+    bad = subprocess.run([sys.executable, "-m", "taichi_grains", "sweep", "--grid", "gamma",
+                          "--out", out], capture_output=True, text=True, timeout=120)
+    assert bad.returncode == 2 and "write FIELD=V1,V2" in bad.stderr
