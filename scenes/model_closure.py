@@ -46,7 +46,8 @@ import numpy as np
 
 import taichi_grains as tg
 from taichi_grains import analysis
-from taichi_grains.render.metadata import jsonable, new_figure, save_figure
+from taichi_grains.jsonutil import jsonable
+from taichi_grains.render.metadata import new_figure, save_figure
 from taichi_grains.trajectory import atomic_write
 
 HERE = os.path.dirname(os.path.abspath(__file__))

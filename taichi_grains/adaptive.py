@@ -55,7 +55,6 @@ import dataclasses
 import json
 import math
 import os
-import time as _time
 from collections import Counter
 from collections.abc import Callable, Mapping, Sequence
 
@@ -79,6 +78,7 @@ from .sweep import (
     _write_series,
     _write_tables,
     run_batch,
+    run_batches,
 )
 
 __all__ = ["ADAPTIVE_VERSION", "DEFAULT_COARSE_FACTOR", "AdaptiveResult", "adaptive_sweep",
@@ -695,23 +695,8 @@ def _run_locked(stem, meta, digest, grid, plan, configs, batch_size, progress, e
                 _write_tables(stem, meta, digest, rows)
                 bar.update_to(len(finished))
 
-            if executor is None:
-                for batch in batches:
-                    finish(batch, runner([configs[i] for i, _ in batch], **task_options))
-            else:
-                futures = [(batch, executor.submit(runner, [configs[i].to_dict()
-                                                            for i, _ in batch],
-                                                   **task_options)) for batch in batches]
-                while futures:
-                    waiting = []
-                    for batch, fut in futures:
-                        if fut.done():
-                            finish(batch, fut.result())
-                        else:
-                            waiting.append((batch, fut))
-                    futures = waiting
-                    if futures:
-                        _time.sleep(0.05)
+            run_batches(batches, lambda batch: [configs[i] for i, _ in batch], runner,
+                        task_options, executor, finish)
     return AdaptiveResult.load(stem)
 
 

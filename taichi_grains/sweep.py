@@ -66,6 +66,7 @@ import numpy as np
 
 from .config import ENGINE_REVISION, SimulationConfig
 from .errors import ConfigError
+from .jsonutil import dumps as _dumps
 from .laws import LAW_CLASSES, law_from_dict, law_to_dict
 from .progress import progress_bar
 from .trajectory import atomic_write
@@ -95,25 +96,10 @@ _FIELDS = tuple(f.name for f in dataclasses.fields(SimulationConfig))
 
 
 # ----------------------------------------------------------------------------- grid encoding
-def _strict(value):
-    """``value`` with non-finite floats as None and NumPy scalars/arrays as Python objects, so
-    ``json.dumps(..., allow_nan=False)`` accepts it (strict JSON, no bare NaN/Infinity)."""
-    if isinstance(value, Mapping):
-        return {k: _strict(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_strict(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return _strict(value.tolist())
-    if isinstance(value, np.generic):
-        value = value.item()
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return value
 
 
-def _dumps(value, **kwargs) -> str:
-    """Strict JSON text of ``value`` (see ``_strict``)."""
-    return json.dumps(_strict(value), allow_nan=False, **kwargs)
+
+
 
 
 def _row_from_json(row: Mapping) -> dict:
@@ -783,24 +769,32 @@ def _run_locked(stem, meta, digest, grid, configs, n_points, batch_size, progres
 
         if not exists:
             _write_tables(stem, meta, digest, rows)
-        if executor is None:
-            for batch in batches:
-                finish(batch, run_batch([configs[i] for i in batch], **task_options))
-        else:
-            futures = [(batch, executor.submit(run_batch,
-                                               [configs[i].to_dict() for i in batch],
-                                               **task_options)) for batch in batches]
-            while futures:
-                waiting = []
-                for batch, fut in futures:
-                    if fut.done():
-                        finish(batch, fut.result())
-                    else:
-                        waiting.append((batch, fut))
-                futures = waiting
-                if futures:
-                    _time.sleep(0.05)
+        run_batches(batches, lambda batch: [configs[i] for i in batch], run_batch,
+                    task_options, executor, finish)
     return SweepResult.load(stem)
+
+
+def run_batches(batches, configs_of: Callable, runner: Callable, options: Mapping, executor,
+                finish: Callable) -> None:
+    """Run every batch (``runner(configs_of(batch), **options)``) here, one after the other, or
+    on ``executor`` (configs sent as dicts), and call ``finish(batch, records)`` as each one
+    completes (in completion order with an executor)."""
+    if executor is None:
+        for batch in batches:
+            finish(batch, runner(configs_of(batch), **options))
+        return
+    futures = [(batch, executor.submit(runner, [c.to_dict() for c in configs_of(batch)],
+                                       **options)) for batch in batches]
+    while futures:
+        waiting = []
+        for batch, fut in futures:
+            if fut.done():
+                finish(batch, fut.result())
+            else:
+                waiting.append((batch, fut))
+        futures = waiting
+        if futures:
+            _time.sleep(0.05)
 
 
 # ----------------------------------------------------------------------------- thresholds

@@ -72,7 +72,6 @@ from __future__ import annotations
 
 import contextlib
 import json
-import math
 import os
 import signal
 import threading
@@ -84,6 +83,7 @@ import numpy as np
 
 from .config import SimulationConfig
 from .errors import ConfigError, SimulationError
+from .jsonutil import dumps
 from .trajectory import FORMAT_VERSION, TRAJECTORY_KIND, Trajectory, atomic_path, atomic_write
 
 __all__ = [
@@ -143,26 +143,11 @@ class _MissingFile(ConfigError, FileNotFoundError):
 
 
 # ----------------------------------------------------------------------------- small helpers
-def _strict(value):
-    """``value`` as strict-JSON data: non-finite floats -> None, NumPy -> Python, tuples ->
-    lists, mapping keys -> str; other objects -> ``str(value)``."""
-    if isinstance(value, Mapping):
-        return {str(k): _strict(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_strict(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return _strict(value.tolist())
-    if isinstance(value, np.generic):
-        value = value.item()
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    if value is None or isinstance(value, (bool, int, float, str)):
-        return value
-    return str(value)
+
 
 
 def _dumps(value) -> str:
-    return json.dumps(_strict(value), allow_nan=False, sort_keys=True)
+    return dumps(value, sort_keys=True)
 
 
 def _frame_range(frames, n: int, path) -> range:

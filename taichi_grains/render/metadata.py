@@ -24,15 +24,14 @@ from __future__ import annotations
 
 import io
 import json
-import math
 import os
 from collections.abc import Mapping, Sequence
 
-import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from ..config import SimulationConfig
+from ..jsonutil import jsonable
 from ..trajectory import Trajectory, atomic_write
 
 PNG_KEY = "taichi_grains"
@@ -84,22 +83,7 @@ def provenance(sources=None, labels: Sequence[str] | None = None,
     return doc
 
 
-def jsonable(value):
-    """``value`` as plain JSON data: non-finite floats -> None, NumPy scalars/arrays -> Python
-    numbers/lists, tuples -> lists, mapping keys -> str, anything else -> ``str(value)``."""
-    if isinstance(value, Mapping):
-        return {str(k): jsonable(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [jsonable(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return jsonable(value.tolist())
-    if isinstance(value, np.generic):
-        value = value.item()
-    if isinstance(value, float):
-        return value if math.isfinite(value) else None
-    if value is None or isinstance(value, (bool, int, str)):
-        return value
-    return str(value)
+
 
 
 def provenance_json(doc: Mapping, indent: int | None = None) -> str:
