@@ -324,3 +324,21 @@ def test_freud_finds_no_neighbours_through_the_lid(tmp_path):
             pairs = {tuple(sorted(p)) for p in nlist[:]}
             # A-C touch side by side (the query works); A-B (bottom-lid) is not a pair.
             assert pairs == {(0, 2)}
+
+
+def test_stability_diagram_rings_the_points_with_persistent_kinks():
+    """The stability diagram shows where kink wave fronts live: a ring around every point whose
+    sweep row has kinks in >= half of the windows, none elsewhere or for old rows."""
+    from taichi_grains.render.diagram import stability_diagram
+
+    rows = [{"frequency": f, "gamma": g, "period": 3 if g == 30.0 else 1, "status": 0,
+             "kink_fraction": 0.9 if (f, g) == (70.0, 30.0) else 0.0}
+            for f in (50.0, 70.0) for g in (20.0, 30.0)]
+    rows.append({"frequency": 90.0, "gamma": 30.0, "period": 3, "status": 0})  # no column
+    fig = stability_diagram(rows)
+    ringed = [c for c in fig.axes[0].collections
+              if "kinks" in str(c.get_label())]
+    assert len(ringed) == 1
+    np.testing.assert_array_equal(ringed[0].get_offsets(), [[70.0, 30.0]])
+    none = stability_diagram([dict(r, kink_fraction=0.2) for r in rows[:4]])
+    assert not [c for c in none.axes[0].collections if "kinks" in str(c.get_label())]

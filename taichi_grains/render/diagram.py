@@ -28,9 +28,14 @@ def _cell_edges(values: Sequence[float]) -> np.ndarray:
     return np.concatenate([[v[0] - (mid[0] - v[0])], mid, [v[-1] + (v[-1] - mid[-1])]])
 
 
+# A kink present in at least half of the analysis windows is "persistent" (as in the closure study).
+KINK_PRESENT = 0.5
+
+
 def stability_diagram(rows: Sequence[Mapping], x: str = "frequency", y: str = "gamma",
                       model: Mapping | None = None, lid_touch: Mapping | None = None,
-                      title: str | None = None, figsize=(7.0, 5.0), dpi: float = 150):
+                      title: str | None = None, figsize=(7.0, 5.0), dpi: float = 150,
+                      kink_fraction: float = KINK_PRESENT):
     """Shade each (x, y) grid cell by its detected period; mark the period-2/3 thresholds.
 
     Parameters
@@ -42,6 +47,10 @@ def stability_diagram(rows: Sequence[Mapping], x: str = "frequency", y: str = "g
         (period 0 where none was found); its period-2 and period-3 points are overlaid.
     lid_touch : mapping or None
         ``{"frequency": (K,), "gamma": (K,)}``: the estimated first lid contact, drawn as a line.
+    kink_fraction : float
+        Points whose sweep row has kinks (column ``kink_fraction``, analysis.detect_kinks) in at
+        least this fraction of the analysis windows are ringed: where kink wave fronts live.
+        Rows without the column (older tables) are not marked.
 
     Returns
     -------
@@ -62,6 +71,12 @@ def stability_diagram(rows: Sequence[Mapping], x: str = "frequency", y: str = "g
                                hatch="xx" if r["status"] != 0 else None))
     ax.scatter([r[x] for r in rows], [r[y] for r in rows], s=6, c="k", marker=".",
                label="simulated point")
+    kinked = [r for r in rows if r["status"] == 0
+              and np.nan_to_num(r.get("kink_fraction", np.nan)) >= kink_fraction]
+    if kinked:
+        ax.scatter([r[x] for r in kinked], [r[y] for r in kinked], s=70, facecolors="none",
+                   edgecolors="k", linewidths=1.0,
+                   label=f"kinks in $\\geq$ {100 * kink_fraction:.0f} % of the windows")
     for period, marker in ((2, "o"), (3, "^")):
         tx, ty = [], []
         for xv in xs:
