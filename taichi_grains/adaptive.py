@@ -64,7 +64,6 @@ from .progress import progress_bar
 from .sweep import (
     SweepResult,
     _check_grid,
-    _check_resume,
     _column_value,
     _dumps,
     _hash,
@@ -72,8 +71,7 @@ from .sweep import (
     _meta,
     _point_values,
     _python_scalar,
-    _read_table,
-    _remove_stale_temporaries,
+    _resumed_rows,
     _stem,
     _write_series,
     _write_tables,
@@ -643,21 +641,15 @@ def adaptive_sweep(base_config: SimulationConfig, out: str | os.PathLike, *,
 def _run_locked(stem, meta, digest, grid, plan, configs, batch_size, progress, executor,
                 runner, task_options) -> AdaptiveResult:
     """The body of ``adaptive_sweep`` once it holds ``<stem>.lock``."""
-    _remove_stale_temporaries(stem)
-    rows: list[dict] = []
-    exists = os.path.exists(stem + ".npz")
-    if exists:
-        try:
-            old, rows = _read_table(stem)
-        except ConfigError as err:
-            raise ConfigError(f"adaptive_sweep(out={stem!r}) cannot resume: {err} Use another"
-                              " out path.") from None
+
+    def adaptive_only(old):
         if "adaptive" not in old.get("options", {}):
             raise ConfigError(f"adaptive_sweep(out={stem!r}): {stem}.npz holds a full-grid"
                               " tg.sweep table, and resuming would mix it with adaptive runs."
                               " Use another out path for the adaptive sweep.")
-        _check_resume(stem, meta, old)
-    else:
+
+    exists, rows = _resumed_rows(stem, meta, "adaptive_sweep", adaptive_only)
+    if not exists:
         _write_tables(stem, meta, digest, rows)
     finished = {r["index"]: plan.label(r) for r in rows}
 

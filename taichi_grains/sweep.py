@@ -727,19 +727,28 @@ def sweep(base_config: SimulationConfig, out: str | os.PathLike, *, executor=Non
         lock.release()
 
 
+def _resumed_rows(stem: str, meta: dict, caller: str, check=None) -> tuple[bool, list]:
+    """With the lock held: clean stale temporaries, then read the finished rows of an existing
+    table at ``stem`` after checking it (``check(old_meta)`` first, then ``_check_resume``).
+    Returns (a table existed, its rows)."""
+    _remove_stale_temporaries(stem)
+    if not os.path.exists(stem + ".npz"):
+        return False, []
+    try:
+        old, rows = _read_table(stem)
+    except ConfigError as err:
+        raise ConfigError(f"{caller}(out={stem!r}) cannot resume: {err} Use another out"
+                          " path.") from None
+    if check is not None:
+        check(old)
+    _check_resume(stem, meta, old)
+    return True, rows
+
+
 def _run_locked(stem, meta, digest, grid, configs, n_points, batch_size, progress, executor,
                 task_options) -> SweepResult:
     """The body of ``sweep`` once it holds the ``<stem>.lock``."""
-    _remove_stale_temporaries(stem)
-    rows: list[dict] = []
-    exists = os.path.exists(stem + ".npz")
-    if exists:
-        try:
-            old, rows = _read_table(stem)
-        except ConfigError as err:
-            raise ConfigError(f"sweep(out={stem!r}) cannot resume: {err} Use another out"
-                              " path.") from None
-        _check_resume(stem, meta, old)
+    exists, rows = _resumed_rows(stem, meta, "sweep")
     finished = {r["index"] for r in rows}
     pending = [i for i in range(n_points) if i not in finished]
 
