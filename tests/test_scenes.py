@@ -130,3 +130,15 @@ def test_paper_one_command_resumes_finished_parts(tmp_path):
     assert_png(tmp_path / "fig6_temperature.png")
     second = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
     assert second.returncode == 0 and "finished before" in second.stdout
+
+
+def test_kink_scan_quick(tmp_path):
+    cmd = [sys.executable, os.path.join(SCENES, "kink_scan.py"), "--quick", "--out-dir",
+           str(tmp_path)]
+    proc = subprocess.run(cmd, cwd=ROOT, env=dict(os.environ, MPLBACKEND="Agg"),
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert_png(tmp_path / "kink_scan.png")
+    text = (tmp_path / "kink_scan.md").read_text()
+    assert "stated: periods" in text and "closure: periods" in text
+    assert text.count("\n| 2") + text.count("\n| 3") == 2  # the two quick Gamma rows
