@@ -34,7 +34,7 @@ KINK_PRESENT = 0.5
 
 def stability_diagram(rows: Sequence[Mapping], x: str = "frequency", y: str = "gamma",
                       model: Mapping | None = None, lid_touch: Mapping | None = None,
-                      title: str | None = None, figsize=(7.0, 5.0), dpi: float = 150,
+                      title: str | None = None, figsize=(9.0, 5.0), dpi: float = 150,
                       kink_fraction: float = KINK_PRESENT):
     """Shade each (x, y) grid cell by its detected period; mark the period-2/3 thresholds.
 
@@ -107,7 +107,9 @@ def stability_diagram(rows: Sequence[Mapping], x: str = "frequency", y: str = "g
     handles, labels = ax.get_legend_handles_labels()
     handles += [Patch(color=PERIOD_COLOURS[p], alpha=0.45) for p in (2, 3, 4)]
     labels += ["period 2 (sim.)", "period 3 (sim.)", "period 4 (sim.)"]
-    ax.legend(handles, labels, fontsize=6, loc="upper left", framealpha=0.8)
+    # Beside the axes: inside, the legend would hide the top-left points.
+    ax.legend(handles, labels, fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0),
+              frameon=False)
     if title:
         ax.set_title(title, fontsize=9)
     return fig
