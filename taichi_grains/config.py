@@ -405,6 +405,9 @@ class SimulationConfig:
         reproduce: dry fluctuating more than wet (sd in time 0.043 vs 0.033), period 3 in
         2/3 dry and 3/3 wet seeds, persistent traveling kinks in wet (2/3 and 3/3 seeds) and
         none in dry (3/3). Two of its three choices are readings of units, not physics.
+        Out of sample (Fig. 3 at full resolution, seed 1) its wet period-3 band starts at
+        40 Hz, Gamma = 10, as the paper's does, and rises with f, but its dry band differs from
+        the wet one (the paper: nearly the same) and it has none up to Gamma = 40 at 90 Hz.
         """
         if law not in ("wet", "dry"):
             raise ConfigError(f"SimulationConfig.paper(law={law!r}) is invalid: use 'wet' or"
