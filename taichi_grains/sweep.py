@@ -288,8 +288,11 @@ def run_batch(configs: Sequence, transient: float | None = None,
     h_frames = [np.arange(0, c.n_frames, stride) if stride else None for c in configs]
     heights = [np.full((len(f), n_compartments), np.nan, np.float32) if stride else None
                for f in h_frames]
-    k_frames = [np.arange(0, c.n_frames, KINK_STRIDE) for c in configs]
-    k_heights = [np.full((len(f), n_compartments), np.nan, np.float32) for f in k_frames]
+    # The kink columns' heights; the kept heights serve when they have the same stride.
+    shared = stride == KINK_STRIDE
+    k_frames = h_frames if shared else [np.arange(0, c.n_frames, KINK_STRIDE) for c in configs]
+    k_heights = heights if shared else [np.full((len(f), n_compartments), np.nan, np.float32)
+                                        for f in k_frames]
 
     def reduce(k, first, pos, vel):
         c = configs[k]
@@ -299,7 +302,9 @@ def run_batch(configs: Sequence, transient: float | None = None,
             tt[k][first:first + m] = rescaled_temperature(vel, pos[:, :, 0], c.width,
                                                           c.peak_velocity, n_compartments)
         local = np.arange(first, first + m)
-        for every, store in ((stride, heights[k]), (KINK_STRIDE, k_heights[k])):
+        stores = ((stride, heights[k]),) if shared else (
+            (stride, heights[k]), (KINK_STRIDE, k_heights[k]))
+        for every, store in stores:
             if every and store is not None:
                 keep = local % every == 0
                 if np.any(keep):

@@ -19,6 +19,15 @@ PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 QUICK_LIMIT_S = 40.0
 
 
+def run_script(name: str, *args: str) -> subprocess.CompletedProcess:
+    """``python scenes/<name> <args>`` headless; it must exit 0."""
+    proc = subprocess.run([sys.executable, os.path.join(SCENES, name), *args], cwd=ROOT,
+                          env=dict(os.environ, MPLBACKEND="Agg"), capture_output=True,
+                          text=True, timeout=300)
+    assert proc.returncode == 0, f"{name} failed:\n{proc.stdout[-2000:]}\n{proc.stderr[-3000:]}"
+    return proc
+
+
 def run_scene(name: str, out_dir, *extra: str) -> subprocess.CompletedProcess:
     cmd = [sys.executable, os.path.join(SCENES, name), "--quick", "--out-dir", str(out_dir),
            *extra]
@@ -101,11 +110,7 @@ def test_fig1_and_fig5_closure_model(tmp_path):
 
 
 def test_model_closure_quick_scores_and_predicts(tmp_path):
-    cmd = [sys.executable, os.path.join(SCENES, "model_closure.py"), "--quick", "--out-dir",
-           str(tmp_path)]
-    proc = subprocess.run(cmd, cwd=ROOT, env=dict(os.environ, MPLBACKEND="Agg"),
-                          capture_output=True, text=True, timeout=300)
-    assert proc.returncode == 0, proc.stderr[-3000:]
+    run_script("model_closure.py", "--quick", "--out-dir", str(tmp_path))
     doc = json.loads((tmp_path / "model_closure.json").read_text())
     assert doc["meta"]["quick"] and len(doc["closures"]) == 2  # 2 tangential x 1 dry x 1 wet
     best = doc["closures"][0]
@@ -120,24 +125,16 @@ def test_model_closure_quick_scores_and_predicts(tmp_path):
 
 
 def test_paper_one_command_resumes_finished_parts(tmp_path):
-    cmd = [sys.executable, os.path.join(SCENES, "paper.py"), "--quick", "--only", "fig6",
-           "--out-dir", str(tmp_path)]
-    env = dict(os.environ, MPLBACKEND="Agg")
-    first = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
-    assert first.returncode == 0, first.stderr[-3000:]
+    args = ("--quick", "--only", "fig6", "--out-dir", str(tmp_path))
+    run_script("paper.py", *args)
     timing = (tmp_path / "paper_timing.md").read_text()
     assert "Fig. 6 temperature" in timing and "QUICK" in timing
     assert_png(tmp_path / "fig6_temperature.png")
-    second = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
-    assert second.returncode == 0 and "finished before" in second.stdout
+    assert "finished before" in run_script("paper.py", *args).stdout
 
 
 def test_kink_scan_quick(tmp_path):
-    cmd = [sys.executable, os.path.join(SCENES, "kink_scan.py"), "--quick", "--out-dir",
-           str(tmp_path)]
-    proc = subprocess.run(cmd, cwd=ROOT, env=dict(os.environ, MPLBACKEND="Agg"),
-                          capture_output=True, text=True, timeout=300)
-    assert proc.returncode == 0, proc.stderr[-3000:]
+    run_script("kink_scan.py", "--quick", "--out-dir", str(tmp_path))
     assert_png(tmp_path / "kink_scan.png")
     text = (tmp_path / "kink_scan.md").read_text()
     assert "stated: periods" in text and "closure: periods" in text
