@@ -21,12 +21,24 @@ prepared), the figure the speed target is about: the median of ``--full-repeats`
 
     python benchmarks/engine_speed.py            # full report (~2 min)
     python benchmarks/engine_speed.py --quick    # smaller, ~30 s
+    python benchmarks/engine_speed.py --quick --lammps   # and the LAMMPS peer (~15 s more)
+
+Peer (``--lammps``, optional): right after our dry measurement, the same dry scene is run in
+LAMMPS's GRANULAR package (soft Hertz contacts with viscoelastic damping calibrated to the dry
+law, stiffness softened 315x, dt = 1e-6 s, 2D, wiggled walls; ``benchmarks/lammps_peer.py``
+documents the setting) on one MPI rank with OMP_NUM_THREADS=1: warmed up for ``--lammps-warm``
+(default: ``--warm``) untimed, then ``--lammps-repeats`` consecutive runs of
+``--lammps-duration`` simulated seconds, timed by LAMMPS's own "Loop time"; the median is
+compared with ours. Needs the ``lmp`` executable: ``pip install "lammps[mpi]"`` (the wheel's
+``lmp`` needs MPICH's libmpi.so.12, which plain ``pip install lammps`` does not bring). Without
+it the benchmark prints one line saying LAMMPS was skipped and why, and carries on.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import statistics
 import subprocess
 import sys
@@ -178,6 +190,51 @@ def full_runs(duration: float = 7.0, repeats: int = 3):
     return rows
 
 
+def lammps_peer(args, dry_row):
+    """Times LAMMPS on the dry scene and prints it against ``dry_row`` (ours); returns the
+    LAMMPS result, or None when skipped (one line says why)."""
+    here = os.path.dirname(os.path.abspath(__file__))
+    if here not in sys.path:
+        sys.path.insert(0, here)
+    import lammps_peer as lp
+
+    path, why = lp.find_lmp()
+    if path is None:
+        print(f"\nLAMMPS peer: skipped ({why})")
+        return None
+    warm = args.warm if args.lammps_warm is None else args.lammps_warm
+    repeats = args.lammps_repeats or (3 if args.lammps_duration <= 1.0 else 1)
+    try:
+        check = lp.measured_restitution(lp.CALIBRATION_SPEED, lmp=path)
+        r = lp.run_lammps(args.lammps_duration, warm, repeats=repeats, lmp=path)
+    except (RuntimeError, OSError) as exc:
+        print(f"\nLAMMPS peer: skipped (the LAMMPS run failed: {exc})")
+        return None
+    s = r["sanity"]
+    ours = dry_row["wall_s_per_sim_s"]
+    runs = ", ".join(f"{w:.1f}" for w in r["wall_s_per_sim_s_all"])
+    print(f"\nLAMMPS GRANULAR peer on the same dry scene ({path}; one MPI rank,"
+          f" OMP_NUM_THREADS=1; {warm:g} s warm-up untimed, median of {repeats} consecutive"
+          f" runs of {r['sim_s']:g} s):")
+    print(lp.describe(r["setting"]))
+    print(f"  e measured in LAMMPS at {check['v']:g} m/s: pair {check['pair']:.4f}, wall"
+          f" {check['wall']:.4f} (dry law {check['law']:.4f})")
+    print(f"  final state: {s['atoms']} atoms, {'inside' if s['contained'] else 'NOT inside'}"
+          f" the container (closest gaps {s['min_gap_bottom_d']:+.3f} d bottom,"
+          f" {s['min_gap_lid_d']:+.3f} d lid), mean height {s['mean_height_d']:.2f} d above the"
+          f" bottom, rms v_x {s['rms_vx']:.2f} m/s, v_z {s['rms_vz']:.2f} m/s (v0 ="
+          f" {s['v0']:.2f} m/s)")
+    print(f"  LAMMPS  {r['wall_s_per_sim_s']:8.2f} wall-s per simulated s  ({r['us_per_step']:.1f}"
+          f" us/step at dt = {r['dt']:g} s; runs {runs})")
+    print(f"  ours    {ours:8.2f} wall-s per simulated s  ({dry_row['us_per_step']:.2f} us/step"
+          f" at dt = {dry_row['dt']:.3g} s; dry, the timed launches above)")
+    print(f"  LAMMPS / ours = {r['wall_s_per_sim_s'] / ours:.1f}x")
+    r["ours_wall_s_per_sim_s"] = ours
+    r["ratio"] = r["wall_s_per_sim_s"] / ours
+    r["restitution_check"] = check
+    return r
+
+
 def batch(args):
     import taichi_grains as tg
 
@@ -207,6 +264,14 @@ def main():
                    help="alternating 1-/2-thread rounds of simulate_many (default 3, --quick 1)")
     p.add_argument("--full-repeats", type=int, default=None,
                    help="whole runs per law (default 3, --quick 1)")
+    p.add_argument("--lammps", action="store_true",
+                   help="also time LAMMPS GRANULAR on the dry scene (needs `lmp`, optional)")
+    p.add_argument("--lammps-duration", type=float, default=0.05,
+                   help="simulated seconds per timed LAMMPS run [s] (default 0.05)")
+    p.add_argument("--lammps-warm", type=float, default=None,
+                   help="untimed LAMMPS warm-up [s] (default: --warm)")
+    p.add_argument("--lammps-repeats", type=int, default=None,
+                   help="timed LAMMPS runs, median reported (default 3; 1 above 1 s each)")
     args = p.parse_args()
     args.frames = args.frames or (35 if args.quick else 175)
     args.repeats = args.repeats or (3 if args.quick else 5)
@@ -223,6 +288,7 @@ def main():
               f" {r['us_per_step_min']:6.2f}-{r['us_per_step_max']:<6.2f}"
               f" {r['wall_s_per_sim_s']:13.2f} {r['paper_run_7s_wall_s']:12.1f}"
               f" {r['first_launch_s']:16.2f}")
+    peer = lammps_peer(args, rows[0]) if args.lammps else None
     print("\nrough spheres (spin kernel), one core, median of"
           f" {2 * args.repeats} alternating launches of {args.frames} frames:")
     for r in rough_cost(args):
@@ -243,6 +309,10 @@ def main():
             print(f"  {r['law']:4} {r['wall_s']:6.1f} s wall  ({r['us_per_step']:.2f} us/step,"
                   f" {r['impacts_per_step']:.1f} pair impacts and {r['rebuilds_per_step']:.3f}"
                   f" list builds per step; runs: {runs} s)")
+            if peer is not None and r["law"] == "dry":
+                whole = r["wall_s"] / duration
+                print(f"       = {whole:.2f} wall-s per simulated s; LAMMPS / this whole dry"
+                      f" run = {peer['wall_s_per_sim_s'] / whole:.1f}x")
     # The 1- and 2-thread runs alternate over a few rounds (the machine's speed drifts); the
     # speed-up is the median of the per-round ratios.
     rounds = args.batch_rounds or (1 if args.quick else 3)
