@@ -33,7 +33,8 @@ import sys
 import tempfile
 
 import taichi_grains as tg
-from taichi_grains.adaptive import DEFAULT_COARSE_FACTOR, adaptive_sweep, band_edges
+from taichi_grains.adaptive import (DEFAULT_COARSE_FACTOR, STRATEGIES, adaptive_sweep,
+                                    band_edges)
 from taichi_grains.sweep import SweepResult, _column_value
 
 # The module (tg.sweep, and taichi_grains.sweep as an attribute, are the function).
@@ -149,7 +150,8 @@ def _agree(a, b, step) -> bool:
     return abs(a - b) <= step * (1 + 1e-9)
 
 
-def replay(table, along, line_keys, coarse_step, resolution, classes, flicker_seeds, periods):
+def replay(table, along, line_keys, coarse_step, resolution, classes, flicker_seeds, periods,
+           strategy="continuation", tolerance=None):
     """Run the adaptive algorithm on the table; returns (per-line report, totals)."""
     lo, hi, step = lattice_of(table.grid[along])
     runner = TableRunner(table, along, line_keys)
@@ -158,6 +160,7 @@ def replay(table, along, line_keys, coarse_step, resolution, classes, flicker_se
             table.base_config, os.path.join(tmp, "replay"), along=along, lo=lo, hi=hi,
             coarse_step=coarse_step, resolution=resolution, seeds=(table.base_config.seed,),
             flicker_seeds=flicker_seeds, classes=classes, runner=runner, progress=False,
+            strategy=strategy, tolerance=tolerance,
             transient=table.options.get("transient"), criterion=table.options.get("criterion"),
             height_stride=table.options.get("height_stride"),
             n_compartments=table.options.get("n_compartments", 50),
@@ -177,12 +180,15 @@ def replay(table, along, line_keys, coarse_step, resolution, classes, flicker_se
             else:
                 e = band_edges(result, None, period=p)[None]
             g = _grid_edges(table, along, line_keys, line, p)
-            ok = _agree(e["lower"], g[0], step) and _agree(e["upper"], g[1], step)
-            entry["periods"][p] = {"grid": g, "adaptive": (e["lower"], e["upper"]), "agree": ok}
+            ok = _agree(e["lower_edge"], g[0], step) and _agree(e["upper_edge"], g[1], step)
+            entry["periods"][p] = {"grid": g, "adaptive": (e["lower_edge"], e["upper_edge"]),
+                                   "agree": ok}
             runs = e["runs"]
         entry["runs"], entry["grid_runs"] = runs, grid_runs
         lines.append(entry)
     totals = {"runs": result.n_runs, "grid_runs": len(table.rows), "rounds": rounds,
+              "coarse_step": result.adaptive["coarse_step"],
+              "tolerance": result.adaptive["tolerance"],
               "batches": runner.calls,
               "agree": sum(p["agree"] for e in lines for p in e["periods"].values()),
               "edges": sum(len(e["periods"]) for e in lines),
@@ -197,9 +203,11 @@ def _fmt(pair) -> str:
     return "-" if math.isnan(a) else f"{a:g}-{b:g}"
 
 
-def print_report(lines, totals, along, coarse_step, resolution, step):
-    print(f"coarse_step = {coarse_step:g}, resolution = {resolution:g} (grid step {step:g});"
-          f" edges compared within one grid step")
+def print_report(lines, totals, strategy, resolution, step):
+    print(f"strategy {strategy}, coarse_step = {totals['coarse_step']:g}, tolerance ="
+          f" {totals['tolerance']:g}, resolution = {resolution:g} (grid step {step:g}); reported"
+          " edges (band_edges lower_edge/upper_edge) compared with the grid's within one grid"
+          " step")
     for e in lines:
         label = ", ".join(f"{k} = {v}" for k, v in e["line"].items()) or "(one line)"
         parts = []
@@ -224,7 +232,13 @@ def main(argv=None) -> int:
     parser.add_argument("--resolution", type=float, default=None,
                         help="lattice step (default: the table's grid step)")
     parser.add_argument("--coarse-step", type=float, default=None,
-                        help=f"coarse step (default {DEFAULT_COARSE_FACTOR} x resolution)")
+                        help="coarse step (default: the strategy's; continuation: half the"
+                             f" range, bisect: {DEFAULT_COARSE_FACTOR} x resolution)")
+    parser.add_argument("--strategy", choices=STRATEGIES, default="continuation",
+                        help="refinement strategy (default continuation, the scenes' default)")
+    parser.add_argument("--tolerance", type=float, default=None,
+                        help="edge tolerance (default: the strategy's; continuation: one"
+                             " resolution step, bisect: 0)")
     parser.add_argument("--classes", type=int, nargs="+", default=None,
                         help="periods told apart (default: all)")
     parser.add_argument("--flicker-seeds", type=int, nargs="*", default=[2, 3],
@@ -262,7 +276,7 @@ def main(argv=None) -> int:
         print(f"scan over coarse steps (resolution {resolution:g}):")
         for m in range(1, n + 1):
             _, totals = replay(table, args.along, line_keys, m * resolution, resolution,
-                               classes, flicker, args.periods)
+                               classes, flicker, args.periods, args.strategy, args.tolerance)
             print(f"  coarse_step {m * resolution:>6g}: {totals['runs']:>4} runs ="
                   f" {totals['fraction']:.2f} of the grid, edges agree"
                   f" {totals['agree']}/{totals['edges']}, {totals['rounds']} rounds"
@@ -274,10 +288,9 @@ def main(argv=None) -> int:
                   " step with <= 1/3 of the runs).")
         else:
             print(f"cheapest coarse step meeting the target: {best:g}")
-    coarse = args.coarse_step or DEFAULT_COARSE_FACTOR * resolution
-    lines, totals = replay(table, args.along, line_keys, coarse, resolution, classes, flicker,
-                           args.periods)
-    print_report(lines, totals, args.along, coarse, resolution, step)
+    lines, totals = replay(table, args.along, line_keys, args.coarse_step, resolution, classes,
+                           flicker, args.periods, args.strategy, args.tolerance)
+    print_report(lines, totals, args.strategy, resolution, step)
     return 0
 
 

@@ -19,6 +19,21 @@ treats every combination of the other keys (``frequency=[30.0, 50.0]``, ...) as 
    another one, e.g. 1 2 1 3: only possible with three or more classes). Majority classes can open
    new brackets; steps 2-3 repeat until nothing is left to run.
 
+``strategy="continuation"`` (the default) changes steps 1-2: the coarse grid is only the two
+range ends and the middle; brackets stop at ``2 * tolerance / resolution + 1`` lattice steps
+(tolerance: one ``resolution`` by default), and ``band_edges`` reports the bracket's middle
+lattice point (``lower_edge``/``upper_edge``), within ``lower_error``/``upper_error`` <=
+tolerance of the lattice's edge as long as the class changes once inside the bracket; and every
+band of a non-background class on a neighbouring line (one value away in one line key) is
+looked for: shifted as it moved from the line beyond (shifts up to half a coarse interval),
+interpolated when both sides have it, and every unrun lattice point of the prediction is run
+(role ``"hint"``) unless a finished point within the tolerance already has that class.
+Replayed on the full-grid Fig. 3 tables (``benchmarks/adaptive_vs_grid.py``, no flicker
+seeds): stated model 38 / 105 runs (0.36), closure 39 / 105 (0.37), all 14 / 14 period-2/3
+edges within one grid step each; the issue's 1/3 (35 runs) is NOT met. Known gap: a narrow band
+missed by every coarse point and moving by 1-2 lattice steps per line is lost. Only flicker
+rule (a) applies to continuation. ``strategy="bisect"`` is the algorithm above, unchanged.
+
 The class of a run is its ``period`` (``classify_period``), 0 where the run failed (status != 0);
 with ``classes=(2, 3)`` only those periods are told apart and every other outcome is one class,
 -1 ("other"), so only the edges of the period-2 and period-3 regions are refined.
@@ -82,7 +97,7 @@ from .sweep import (
 __all__ = ["ADAPTIVE_VERSION", "DEFAULT_COARSE_FACTOR", "AdaptiveResult", "adaptive_sweep",
            "band_edges", "grid_runs"]
 
-ADAPTIVE_VERSION = 1
+ADAPTIVE_VERSION = 2
 """Version of the refinement rules, stored with the table: a change of the rules changes the
 points a sweep asks for, so a table of another version is not resumed."""
 
@@ -93,6 +108,9 @@ holds a coarse point, so it is found. Replayed on a table with the classes of th
 band of two or more points with 0.63 of the grid's runs; 3 and more missed the 2-point tripling
 bands at 70 and 80 Hz. No coarse step met the issue's target there (same edges with <= 1/3 of the
 runs): single-point bands are only seen by running every point."""
+
+STRATEGIES = ("continuation", "bisect")
+"""``strategy=`` values: continuation (the default) or plain per-line bisection."""
 
 OTHER = -1
 """Class of every run whose period is not in ``classes=`` (when that option is given)."""
@@ -112,6 +130,9 @@ class _Plan:
     flicker_seeds: tuple      # extra seeds at flickering points
     classes: tuple | None     # periods told apart (None: all)
     n_lines: int
+    strategy: str = "bisect"  # "continuation" or "bisect"
+    slack: int = 0            # edge tolerance in lattice steps (w)
+    line_shape: tuple = ()    # values per line key (the lines are their product, last fastest)
 
     @property
     def n_k(self) -> int:
@@ -120,6 +141,11 @@ class _Plan:
     @property
     def all_seeds(self) -> tuple:
         return self.seeds + self.flicker_seeds
+
+    @property
+    def final_width(self) -> int:
+        """Widest bracket (lattice steps) that needs no run: its middle is within ``slack``."""
+        return 2 * self.slack + 1
 
     def index(self, line: int, k: int, s: int) -> int:
         """Cartesian index (line keys, then along, then seed; last fastest) of a run."""
@@ -139,12 +165,44 @@ class _Plan:
             ks.append(last)
         return ks
 
+    def neighbours(self, line: int) -> list[tuple[int, int | None]]:
+        """``(neighbour, next one beyond it)`` for every line one value away in one line key
+        (the others equal): the lines along which edges are continued. None: no line beyond."""
+        if not self.line_shape:
+            return []
+        position = list(_unravel(line, self.line_shape))
+        out = []
+        for axis, size in enumerate(self.line_shape):
+            for d in (-1, 1):
+                near, far = position[axis] + d, position[axis] + 2 * d
+                if not 0 <= near < size:
+                    continue
+                out.append((_ravel(position, axis, near, self.line_shape),
+                            _ravel(position, axis, far, self.line_shape)
+                            if 0 <= far < size else None))
+        return out
+
     def label(self, row: Mapping) -> int:
         """Class of one run: its period, 0 if it failed, ``OTHER`` if not in ``classes``."""
         period = int(row["period"]) if int(row.get("status", 0)) == 0 else 0
         if self.classes is not None and period not in self.classes:
             return OTHER
         return period
+
+
+def _unravel(line: int, shape: tuple) -> tuple:
+    position = []
+    for size in reversed(shape):
+        line, p = divmod(line, size)
+        position.append(p)
+    return tuple(reversed(position))
+
+
+def _ravel(position: Sequence[int], axis: int, value: int, shape: tuple) -> int:
+    line = 0
+    for a, size in enumerate(shape):
+        line = line * size + (value if a == axis else position[a])
+    return line
 
 
 def _majority(votes: Sequence[int]) -> int:
@@ -154,31 +212,32 @@ def _majority(votes: Sequence[int]) -> int:
     return next(v for v in votes if counts[v] == best)
 
 
-def _line_decision(plan: _Plan, state: Mapping[int, Mapping[int, int]]) -> list[tuple]:
-    """Next runs of one line: ``[(k, seed position, role), ...]``.
+def _classes_of(state: Mapping[int, Mapping[int, int]]) -> dict[int, int]:
+    """Lattice point k -> majority class of its finished runs."""
+    return {k: _majority([state[k][s] for s in sorted(state[k])]) for k in sorted(state)}
 
-    ``state`` maps lattice point k -> {seed position: class} of its finished runs (every point in
-    it has all primary seeds).
-    """
-    ks = sorted(state)
-    cls = {k: _majority([state[k][s] for s in sorted(state[k])]) for k in ks}
-    n_primary = len(plan.seeds)
-    new = []
-    mids = set()
-    for a, b in zip(ks, ks[1:]):
-        if cls[a] != cls[b] and b - a > 1:
-            mids.add((a + b) // 2)
-    for m in sorted(mids):
-        new += [(m, s, "refine") for s in range(n_primary)]
+
+def _splits(plan: _Plan, cls: Mapping[int, int]) -> set[int]:
+    """Midpoints of the brackets still too wide: neighbouring finished points of different
+    classes more than ``final_width`` lattice steps apart."""
+    ks = sorted(cls)
+    return {(a + b) // 2 for a, b in zip(ks, ks[1:])
+            if cls[a] != cls[b] and b - a > plan.final_width}
+
+
+def _flicker_runs(plan: _Plan, state, cls, mids) -> list[tuple]:
+    """Flicker seeds still missing at the flickering points of one line (module docstring)."""
     if not plan.flicker_seeds:
-        return new
+        return []
+    ks = sorted(cls)
     flicker = set()
     # (a) isolated at the finest resolution: both lattice neighbours finished, both differ.
     for k in ks:
         if k - 1 in cls and k + 1 in cls and cls[k - 1] != cls[k] != cls[k + 1]:
             flicker.add(k)
     # (b) a non-monotone class sequence inside a coarse interval whose bisection is done.
-    coarse = plan.coarse()
+    # Continuation's coarse intervals span whole bands by design, so only (a) applies there.
+    coarse = plan.coarse() if plan.strategy == "bisect" else []
     for lo_k, hi_k in zip(coarse, coarse[1:]):
         if any(lo_k < m < hi_k for m in mids):
             continue
@@ -188,10 +247,126 @@ def _line_decision(plan: _Plan, state: Mapping[int, Mapping[int, int]]) -> list[
             for a, b in zip(inside, inside[1:]):
                 if cls[a] != cls[b]:
                     flicker.update((a, b))
+    n_primary = len(plan.seeds)
+    new = []
     for k in sorted(flicker):
         missing = [s for s in range(n_primary, len(plan.all_seeds)) if s not in state[k]]
         new += [(k, s, "flicker") for s in missing]
     return new
+
+
+def _line_decision(plan: _Plan, state: Mapping[int, Mapping[int, int]],
+                   hints: Sequence[int] = ()) -> list[tuple]:
+    """Next runs of one line: ``[(k, seed position, role), ...]``.
+
+    ``state`` maps lattice point k -> {seed position: class} of its finished runs (every point in
+    it has all primary seeds); ``hints`` are the points the neighbouring lines ask for.
+    """
+    cls = _classes_of(state)
+    mids = _splits(plan, cls)
+    n_primary = len(plan.seeds)
+    new = [(m, s, "refine") for m in sorted(mids) for s in range(n_primary)]
+    new += [(k, s, "hint") for k in sorted(set(hints) - mids - set(cls))
+            for s in range(n_primary)]
+    return new + _flicker_runs(plan, state, cls, mids)
+
+
+def _bands(cls: Mapping[int, int]) -> list[tuple[int, int, int]]:
+    """Maximal runs ``(class, first k, last k)`` of equal class among a line's finished points."""
+    out = []
+    for k in sorted(cls):
+        if out and out[-1][0] == cls[k]:
+            out[-1] = (cls[k], out[-1][1], k)
+        else:
+            out.append((cls[k], k, k))
+    return out
+
+
+def _background(classes: Sequence[Mapping[int, int]]) -> int | None:
+    """The most common class over all finished points (ties: the smallest class): the class
+    the bands are cut out of, which is not continued from line to line."""
+    counts = Counter(c for cls in classes for c in cls.values())
+    if not counts:
+        return None
+    best = max(counts.values())
+    return min(c for c, n in counts.items() if n == best)
+
+
+def _nearest_band(bands, c: int, lo: int, hi: int):
+    """The band of class ``c`` in ``bands`` whose centre is nearest to ``(lo + hi) / 2``."""
+    same = [b for b in bands if b[0] == c]
+    if not same:
+        return None
+    return min(same, key=lambda b: (abs(b[1] + b[2] - lo - hi), b[1]))
+
+
+def _predictions(plan: _Plan, line: int, bands: Sequence) -> list[tuple[int, float, float]]:
+    """Where the neighbouring lines' bands should lie on ``line``: ``(class, lo, hi)`` in
+    lattice units. A band of a neighbour moves as it moved from the line beyond (same shift
+    per line, edge by edge), or stays where it is without one; a band on both sides is also
+    interpolated between them."""
+    out = []
+    near = plan.neighbours(line)
+    for neighbour, beyond in near:
+        for c, lo, hi in bands[neighbour]:
+            far = _nearest_band(bands[beyond], c, lo, hi) if beyond is not None else None
+            if far is not None and max(abs(lo - far[1]), abs(hi - far[2])) <= _max_shift(plan):
+                out.append((c, 2 * lo - far[1], 2 * hi - far[2]))
+            else:
+                out.append((c, lo, hi))
+    for i, (below, _) in enumerate(near):
+        for above, _ in near[i + 1:]:
+            if _opposite(plan, line, below, above):
+                for c, lo, hi in bands[below]:
+                    other = _nearest_band(bands[above], c, lo, hi)
+                    if other is not None:
+                        out.append((c, 0.5 * (lo + other[1]), 0.5 * (hi + other[2])))
+    return out
+
+
+def _max_shift(plan: _Plan) -> int:
+    """Largest shift per line (lattice steps) of a band that is still taken for the same band
+    on the next line: half a coarse interval, rounded up."""
+    return max(1, math.ceil(plan.step / 2))
+
+
+def _opposite(plan: _Plan, line: int, a: int, b: int) -> bool:
+    """True when lines ``a`` and ``b`` lie on opposite sides of ``line`` along one key."""
+    pa, pb, p = (_unravel(x, plan.line_shape) for x in (a, b, line))
+    diff = [i for i in range(len(p)) if pa[i] != p[i] or pb[i] != p[i]]
+    return len(diff) == 1 and pa[diff[0]] + pb[diff[0]] == 2 * p[diff[0]]
+
+
+def _hints(plan: _Plan, line: int, cls: Mapping[int, int], bands, background) -> set[int]:
+    """Points to probe on ``line`` so that every band a neighbour predicts there is looked for:
+    a prediction of class c over [lo, hi] (clipped to the lattice) is met when a finished point
+    of ``line`` within ``slack`` of it has class c; otherwise every lattice point of [lo, hi]
+    not finished yet is probed (a one-point band is found only where it is run). Probing the
+    whole window instead found more bands but cost 0.49-0.53 of the Fig. 3 grid's runs."""
+    last = plan.n_k - 1
+    out = set()
+    for c, lo, hi in _predictions(plan, line, bands):
+        if c == background:
+            continue
+        lo_k = min(max(math.floor(min(lo, hi)), 0), last)
+        hi_k = min(max(math.ceil(max(lo, hi)), 0), last)
+        window = range(max(lo_k - plan.slack, 0), min(hi_k + plan.slack, last) + 1)
+        if any(cls.get(k) == c for k in window):
+            continue
+        out.update(range(lo_k, hi_k + 1))
+    return out
+
+
+def _round_decision(plan: _Plan, states: Sequence[Mapping]) -> list[list[tuple]]:
+    """Next runs of every line (``_line_decision`` per line, with the continuation hints)."""
+    if plan.strategy == "bisect":
+        return [_line_decision(plan, state) for state in states]
+    classes = [_classes_of(state) for state in states]
+    bands = [_bands(cls) for cls in classes]
+    background = _background(classes)
+    return [_line_decision(plan, states[line],
+                           _hints(plan, line, classes[line], bands, background))
+            for line in range(plan.n_lines)]
 
 
 def plan_rounds(plan: _Plan, finished: Mapping[int, int]) -> tuple[list[list[tuple]], bool]:
@@ -213,8 +388,9 @@ def plan_rounds(plan: _Plan, finished: Mapping[int, int]) -> tuple[list[list[tup
         for i, _ in current:
             line, k, s = plan.split(i)
             state[line].setdefault(k, {})[s] = finished[i]
+        decisions = _round_decision(plan, state)
         current = [(plan.index(line, k, s), role) for line in range(plan.n_lines)
-                   for k, s, role in _line_decision(plan, state[line])]
+                   for k, s, role in decisions[line]]
     return rounds, True
 
 
@@ -263,7 +439,8 @@ def _lattice(lo, hi, resolution) -> tuple:
 
 
 def _check_arguments(base, along, lo, hi, coarse_step, resolution, seeds, flicker_seeds,
-                     classes, lines) -> tuple[_Plan, dict, dict]:
+                     classes, lines, strategy="continuation",
+                     tolerance=None) -> tuple[_Plan, dict, dict]:
     if not isinstance(base, SimulationConfig):
         raise ConfigError(f"adaptive_sweep(base_config={base!r}) is invalid: it must be a"
                           " SimulationConfig; give e.g. tg.SimulationConfig().")
@@ -299,8 +476,11 @@ def _check_arguments(base, along, lo, hi, coarse_step, resolution, seeds, flicke
         raise _fail("hi", hi, f"hi - lo = {hi - lo:g} must be a whole number of resolution ="
                     f" {resolution:g} steps, so the lattice lo + k * resolution ends at hi",
                     f"use hi = {below:g} or {below + resolution:g}, or another resolution")
+    if strategy not in STRATEGIES:
+        raise _fail("strategy", strategy, f"it must be one of {STRATEGIES}",
+                    "give strategy='continuation' (the default) or 'bisect'")
     if coarse_step is None:
-        coarse_step = DEFAULT_COARSE_FACTOR * resolution
+        coarse_step = _default_coarse_step(strategy, n, resolution)
     coarse_step = _number("coarse_step", coarse_step)
     m = _multiple(coarse_step, resolution) if coarse_step > 0 else None
     if m is None or m < 1:
@@ -309,6 +489,7 @@ def _check_arguments(base, along, lo, hi, coarse_step, resolution, seeds, flicke
                     f" resolution = {resolution:g}, so the coarse points lie on the lattice"
                     f" lo + k * resolution", f"use e.g. coarse_step={lower:g}"
                     f" or {lower + resolution:g}")
+    slack = _slack(strategy, tolerance, resolution)
     seeds = _seed_tuple("seeds", seeds, allow_empty=False)
     flicker_seeds = _seed_tuple("flicker_seeds", flicker_seeds, allow_empty=True)
     common = sorted(set(seeds) & set(flicker_seeds))
@@ -330,13 +511,38 @@ def _check_arguments(base, along, lo, hi, coarse_step, resolution, seeds, flicke
     grid[along] = list(lattice)
     grid["seed"] = list(seeds + flicker_seeds)
     n_lines = math.prod(len(v) for v in lines.values()) if lines else 1
-    plan = _Plan(along, lattice, m, seeds, flicker_seeds, classes, n_lines)
-    adaptive = {"version": ADAPTIVE_VERSION, "along": along, "lo": lo, "hi": hi,
-                "resolution": resolution, "coarse_step": coarse_step, "seeds": list(seeds),
+    shape = tuple(len(v) for v in lines.values())
+    plan = _Plan(along, lattice, m, seeds, flicker_seeds, classes, n_lines, strategy, slack,
+                 shape)
+    adaptive = {"version": ADAPTIVE_VERSION, "strategy": strategy, "along": along, "lo": lo,
+                "hi": hi, "resolution": resolution, "coarse_step": coarse_step,
+                "tolerance": slack * resolution, "seeds": list(seeds),
                 "flicker_seeds": list(flicker_seeds),
                 "classes": None if classes is None else list(classes),
                 "line_keys": list(lines)}
     return plan, grid, adaptive
+
+
+def _default_coarse_step(strategy: str, n_steps: int, resolution):
+    """``coarse_step`` when none is given: the range ends and its middle for continuation
+    (the neighbouring lines' bands say where else to look), ``DEFAULT_COARSE_FACTOR`` lattice
+    steps for bisection."""
+    if strategy == "continuation":
+        return max(1, math.ceil(n_steps / 2)) * resolution
+    return DEFAULT_COARSE_FACTOR * resolution
+
+
+def _slack(strategy: str, tolerance, resolution) -> int:
+    """``tolerance`` in lattice steps (None: one step for continuation, 0 for bisection)."""
+    if tolerance is None:
+        return 1 if strategy == "continuation" else 0
+    tolerance = _number("tolerance", tolerance)
+    w = _multiple(tolerance, resolution) if tolerance >= 0 else None
+    if w is None:
+        raise _fail("tolerance", tolerance, "it must be 0 or a positive whole multiple of"
+                    f" resolution = {resolution:g} (how far a reported edge may lie from the"
+                    " lattice's edge)", f"use e.g. tolerance={resolution:g} or 0")
+    return w
 
 
 def _plan_from_options(grid: Mapping, adaptive: Mapping) -> _Plan:
@@ -344,10 +550,14 @@ def _plan_from_options(grid: Mapping, adaptive: Mapping) -> _Plan:
     lines = [k for k in grid if k not in (along, "seed")]
     classes = adaptive.get("classes")
     m = _multiple(adaptive["coarse_step"], adaptive["resolution"])
+    # Version-1 tables predate continuation and tolerance: plain bisection to one step.
+    slack = _multiple(adaptive.get("tolerance", 0), adaptive["resolution"])
     return _Plan(along, tuple(grid[along]), m, tuple(adaptive["seeds"]),
                  tuple(adaptive["flicker_seeds"]),
                  None if classes is None else tuple(classes),
-                 math.prod(len(grid[k]) for k in lines) if lines else 1)
+                 math.prod(len(grid[k]) for k in lines) if lines else 1,
+                 adaptive.get("strategy", "bisect"), slack,
+                 tuple(len(grid[k]) for k in lines))
 
 
 # ----------------------------------------------------------------------------- results
@@ -490,6 +700,8 @@ def band_edges(result: AdaptiveResult, line_key: str | None = None, period: int 
                           f" classes={tuple(classes)}, which lumps period {period} into"
                           f" 'other', so its edges were not refined; give one of {classes}.")
     along = result.along
+    lattice = result.grid[along]
+    resolution = result.adaptive["resolution"]
     points = [p for p in result.points() if all(p[k] == v for k, v in where.items())]
     line_values = ([_column_value(v) for v in result.grid[line_key]] if line_key else [None])
     out = {}
@@ -507,15 +719,47 @@ def band_edges(result: AdaptiveResult, line_key: str | None = None, period: int 
         runs = sum(len(p["indices"]) for p in pts)
         entry = {"lower": math.nan, "upper": math.nan, "bands": bands,
                  "lower_below": math.nan, "upper_above": math.nan,
-                 "resolution": result.adaptive["resolution"], "runs": runs, "points": len(pts)}
+                 "lower_edge": math.nan, "upper_edge": math.nan,
+                 "lower_error": math.nan, "upper_error": math.nan,
+                 "resolution": resolution, "runs": runs, "points": len(pts)}
         if bands:
             first = xs.index(bands[0][0])
             last = xs.index(bands[-1][1])
+            below = xs[first - 1] if first > 0 else None
+            above = xs[last + 1] if last + 1 < len(xs) else None
+            lower, lower_error = _edge_estimate(lattice, bands[0][0], below)
+            upper, upper_error = _edge_estimate(lattice, bands[-1][1], above)
             entry.update(lower=bands[0][0], upper=bands[-1][1],
-                         lower_below=xs[first - 1] if first > 0 else math.nan,
-                         upper_above=xs[last + 1] if last + 1 < len(xs) else math.nan)
+                         lower_below=math.nan if below is None else below,
+                         upper_above=math.nan if above is None else above,
+                         lower_edge=lower, upper_edge=upper,
+                         lower_error=lower_error * resolution,
+                         upper_error=upper_error * resolution)
         out[lv] = entry
     return out
+
+
+def _edge_estimate(lattice: Sequence, inside, outside) -> tuple[float, int]:
+    """The lattice point in the middle of a bracket, and how far the edge can be from it.
+
+    ``inside`` is the outermost finished point of the band's class, ``outside`` the next
+    finished point beyond it (None at the range end: the edge is ``inside``, exactly). The
+    edge, the outermost lattice point of the class, is one of the n = |outside - inside|
+    lattice points from ``inside`` towards ``outside`` (``outside`` itself excluded) provided
+    the class does not come back in between; the middle one (towards ``inside`` for even n) is
+    at most n // 2 lattice steps from any of them. Returns ``(value, n // 2)``.
+    """
+    k_in = _lattice_index(lattice, inside)
+    if outside is None:
+        return lattice[k_in], 0
+    k_out = _lattice_index(lattice, outside)
+    n = abs(k_out - k_in)
+    toward = 1 if k_out > k_in else -1
+    return lattice[k_in + toward * ((n - 1) // 2)], n // 2
+
+
+def _lattice_index(lattice: Sequence, value) -> int:
+    return min(range(len(lattice)), key=lambda k: abs(lattice[k] - value))
 
 
 # ----------------------------------------------------------------------------- the sweep
@@ -523,7 +767,8 @@ def adaptive_sweep(base_config: SimulationConfig, out: str | os.PathLike, *,
                    along: str = "gamma", lo: float = 5.0, hi: float = 40.0,
                    coarse_step: float | None = None, resolution: float = 2.5,
                    seeds: Sequence[int] = (1,), flicker_seeds: Sequence[int] = (2, 3),
-                   classes: Sequence[int] | None = None, batch_size: int | None = None,
+                   classes: Sequence[int] | None = None, strategy: str = "continuation",
+                   tolerance: float | None = None, batch_size: int | None = None,
                    progress: bool | Callable | None = None, executor=None,
                    runner: Callable | None = None, transient: float | None = None,
                    criterion: Mapping | None = None, height_stride: int | None = None,
@@ -579,7 +824,8 @@ def adaptive_sweep(base_config: SimulationConfig, out: str | os.PathLike, *,
         sweep (or a full-grid sweep) already in ``out``; another sweep running into ``out``.
     """
     plan, grid, adaptive = _check_arguments(base_config, along, lo, hi, coarse_step,
-                                            resolution, seeds, flicker_seeds, classes, lines)
+                                            resolution, seeds, flicker_seeds, classes, lines,
+                                            strategy, tolerance)
     criterion = {k: _python_scalar(v) for k, v in dict(criterion or {}).items()}
     criterion.setdefault("max_period", 4)
     for key, value in criterion.items():

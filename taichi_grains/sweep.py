@@ -447,6 +447,8 @@ _EXPECTED = f"a sweep table written by tg.sweep (an .npz with kind {SWEEP_KIND!r
 def _read_table(stem: str) -> tuple[dict, list]:
     """``(meta, rows)`` of the table ``<stem>.npz``; ``ConfigError`` for anything else."""
     path = stem + ".npz"
+    if not os.path.exists(path) and os.path.exists(stem + ".csv"):
+        return _read_csv_table(stem + ".csv")
     if not os.path.exists(path):
         raise _MissingTable(f"{path}: no such file; expected {_EXPECTED}.")
     try:
@@ -487,6 +489,50 @@ def _read_table(stem: str) -> tuple[dict, list]:
             or not all(isinstance(r, dict) for r in rows)):
         raise ConfigError(f"{path}: meta_json/rows_json are not a sweep's; expected {_EXPECTED}.")
     return meta, [_row_from_json(r) for r in rows]
+
+
+def _csv_cell(text: str):
+    """A CSV cell as written by ``_write_tables``: int, float (repr, ``nan``), bool, or text."""
+    if text in ("True", "False"):
+        return text == "True"
+    for kind in (int, float):
+        try:
+            return kind(text)
+        except ValueError:
+            pass
+    return text
+
+
+def _read_csv_table(path: str) -> tuple[dict, list]:
+    """``(meta, rows)`` from a table's ``.csv`` alone (its ``#`` header holds the base config,
+    grid and options), for a table kept without its ``.npz``. A text column whose every value
+    looks like a number comes back as numbers (the ``.npz`` keeps the types)."""
+    meta, body = {}, []
+    with open(path, encoding="utf-8") as handle:
+        first = handle.readline()
+        if not first.startswith(f"# taichi_grains sweep, kind {SWEEP_KIND}"):
+            raise ConfigError(f"{path} is not a sweep table's CSV (first line {first[:60]!r});"
+                              f" expected {_EXPECTED} or its .csv.")
+        for line in handle:
+            if line.startswith("# ") and ": " in line and not body:
+                key, _, value = line[2:].partition(": ")
+                meta[key] = json.loads(value)
+            else:
+                body.append(line)
+    missing = {"base_config", "grid", "options"} - set(meta)
+    if missing:
+        raise ConfigError(f"{path}: the CSV header lacks {sorted(missing)}; expected a table"
+                          " written by tg.sweep.")
+    reader = csv.DictReader(body)
+    columns: dict[str, list] = {name: [] for name in reader.fieldnames or []}
+    raw = list(reader)
+    for name in columns:
+        cells = [_csv_cell(r[name]) for r in raw]
+        if any(isinstance(c, str) for c in cells):  # one text cell: the column is text
+            cells = [r[name] for r in raw]
+        columns[name] = cells
+    rows = [{name: columns[name][i] for name in columns} for i in range(len(raw))]
+    return meta, rows
 
 
 def _point_values(grid: Mapping, index: int) -> dict:

@@ -69,7 +69,7 @@ class FakeRunner:
 
 def _run(out, runner, **kw):
     args = dict(RANGE, frequency=[30.0, 50.0, 70.0], coarse_step=10.0, batch_size=4,
-                progress=False, runner=runner)
+                progress=False, runner=runner, strategy="bisect")
     args.update(kw)
     return tg.adaptive_sweep(BASE, out, **args)
 
@@ -362,3 +362,143 @@ def test_one_tiny_real_batch_through_run_batch(tmp_path):
         assert r["status"] == 0 and r["period"] >= 1 and "fd3_snr" in r
     index = result.rows[0]["index"]
     assert result.series(index)["zcm"].shape == (result.config(index).n_frames,)
+
+
+# ----------------------------------------------------------------------------- continuation
+FREQS = [30.0, 40.0, 50.0, 60.0, 70.0, 80.0, 90.0]
+
+
+def _table_truth(table):
+    """A truth function from ``{frequency: {gamma: period}}`` (period 1 elsewhere)."""
+    return lambda frequency, gamma, seed: table.get(frequency, {}).get(gamma, 1)
+
+
+def _edges_of(table, frequency, period):
+    """The grid's lowest and highest Gamma of ``period`` on a line (NaN, NaN if none)."""
+    gs = sorted(g for g, p in table.get(frequency, {}).items() if p == period)
+    return (gs[0], gs[-1]) if gs else (math.nan, math.nan)
+
+
+def _continued(out, truth, **kw):
+    runner = FakeRunner(truth)
+    args = dict(RANGE, frequency=FREQS, batch_size=4, progress=False, runner=runner,
+                flicker_seeds=())
+    args.update(kw)
+    return tg.adaptive_sweep(BASE, out, **args), runner
+
+
+def _assert_edges_within_one_step(result, table, periods=(2, 3)):
+    for period in periods:
+        edges = band_edges(result, "frequency", period=period)
+        for f in FREQS:
+            lower, upper = _edges_of(table, f, period)
+            e = edges[f]
+            for want, got in ((lower, e["lower_edge"]), (upper, e["upper_edge"])):
+                if math.isnan(want):
+                    assert math.isnan(got), (f, period, e)
+                else:
+                    assert abs(got - want) <= 2.5, (f, period, want, got)
+
+
+# Classes of the committed full-grid Fig. 3 (stated model), read off renders/fig3_stability:
+# one-point period-3 bands at 50 and 60 Hz, an isolated period-2 point at 50 Hz / 17.5.
+FIG3_LIKE = {30.0: {5.0: 2, 7.5: 2}, 40.0: {5.0: 2},
+             50.0: {5.0: 2, 7.5: 2, 12.5: 3, 17.5: 2}, 60.0: {5.0: 2, 7.5: 2, 17.5: 3},
+             70.0: {22.5: 3, 25.0: 3}, 80.0: {30.0: 3, 32.5: 3},
+             90.0: {5.0: 2, 35.0: 3, 37.5: 3, 40.0: 3}}
+
+
+def test_continuation_finds_one_point_bands_from_the_neighbours(tmp_path):
+    result, runner = _continued(tmp_path / "c", _table_truth(FIG3_LIKE))
+    _assert_edges_within_one_step(result, FIG3_LIKE)
+    # 60 Hz / 17.5 is neither a coarse point (5, 22.5, 40) nor a bisection midpoint of 60 Hz's
+    # brackets: the band was run because 50 Hz (12.5) and 70 Hz (22.5) predict it there.
+    row = next(r for r in result.rows if (r["frequency"], r["gamma"]) == (60.0, 17.5))
+    assert row["adaptive_role"] == "hint" and row["period"] == 3
+    # Measured: 38 of the 105 grid runs (0.36; the issue's 1/3 is 35), nothing run twice.
+    assert result.n_runs == len(set(runner.runs)) == 38 and grid_runs(result) == 105
+
+
+def test_band_on_one_line_only_is_found_and_not_continued(tmp_path):
+    # A period-4 band 20-27.5 at 60 Hz only: the coarse point 22.5 sees it; the neighbours
+    # probe where it would be and find period 1, so no band is invented there.
+    table = {60.0: {20.0: 4, 22.5: 4, 25.0: 4, 27.5: 4}}
+    result, _ = _continued(tmp_path / "one", _table_truth(table))
+    edges = band_edges(result, "frequency", period=4)
+    assert abs(edges[60.0]["lower_edge"] - 20.0) <= 2.5
+    assert abs(edges[60.0]["upper_edge"] - 27.5) <= 2.5
+    for f in FREQS:
+        if f != 60.0:
+            assert math.isnan(edges[f]["lower_edge"]) and edges[f]["bands"] == []
+    # The neighbours' own coarse point at 22.5 already says period 1 where the band would be.
+    assert not [r for r in result.rows if r["adaptive_role"] == "hint"]
+
+
+_SLOW_BAND = pytest.mark.xfail(strict=True, reason="known gap: the prediction is probed only"
+                               " over the neighbour's run-point extent, so a band moving by 1-2"
+                               " steps past it is lost (probing +-tolerance more costs 0.49 of"
+                               " the Fig. 3 grid)")
+
+
+@pytest.mark.parametrize("shift", [pytest.param(1, marks=_SLOW_BAND),
+                                   pytest.param(2, marks=_SLOW_BAND), 3])
+def test_edges_moving_by_one_or_several_steps_per_line(tmp_path, shift):
+    # A three-point period-3 band around the coarse point 22.5 at 70 Hz, moving up by `shift`
+    # lattice steps per line (it leaves the range at the top or bottom for large shifts); the
+    # other lines' coarse points miss it, so only continuation from 70 Hz finds it there.
+    table = {}
+    for i, f in enumerate(FREQS):
+        start = 20.0 + 2.5 * shift * (i - 4)
+        table[f] = {g: 3 for g in (start, start + 2.5, start + 5.0) if 5.0 <= g <= 40.0}
+    result, runner = _continued(tmp_path / f"s{shift}", _table_truth(table))
+    _assert_edges_within_one_step(result, table, periods=(3,))
+    assert len(runner.runs) == len(set(runner.runs)) < 105
+
+
+def test_edge_estimate_is_the_middle_of_the_bracket(tmp_path):
+    # One line, coarse 5, 22.5, 40; period 3 at 15-22.5. Coarse 22.5 is period 3, the bracket
+    # (5, 22.5) is bisected at 12.5 (period 1), then (12.5, 22.5) at 17.5 (period 3): the
+    # lower bracket (12.5, 17.5) is 2 steps wide, final; the edge is 15 or 17.5 and the reported
+    # 17.5 is within one step of both. Above, (22.5, 40) is bisected at 30 (period 1): the
+    # bracket (22.5, 30) is 3 steps wide, final; the edge is 22.5, 25 or 27.5, reported 25.
+    table = {70.0: {15.0: 3, 17.5: 3, 20.0: 3, 22.5: 3}}
+    result, _ = _continued(tmp_path / "e", _table_truth(table), frequency=[70.0])
+    assert _gammas(result, 70.0) == [5.0, 12.5, 17.5, 22.5, 30.0, 40.0]
+    e = band_edges(result, "frequency")[70.0]
+    assert (e["lower"], e["lower_below"], e["lower_edge"], e["lower_error"]) == (
+        17.5, 12.5, 17.5, 2.5)
+    assert (e["upper"], e["upper_above"], e["upper_edge"], e["upper_error"]) == (
+        22.5, 30.0, 25.0, 2.5)
+
+
+@pytest.mark.parametrize("fail_at", [1, 4, 7, 9])
+def test_continuation_resumes_exactly_the_missing_points(tmp_path, fail_at):
+    truth = _table_truth(FIG3_LIKE)
+    reference, _ = _continued(tmp_path / "ref", truth)
+    first = FakeRunner(truth, fail_at=fail_at)
+    with pytest.raises(RuntimeError, match="killed"):
+        _continued(tmp_path / "k", truth, runner=first)
+    resumed, second = _continued(tmp_path / "k", truth)
+    assert not set(first.runs) & set(second.runs)
+    assert len(first.runs) + len(second.runs) == reference.n_runs
+    assert resumed.rows == reference.rows
+
+
+def test_bad_strategy_and_tolerance(tmp_path):
+    with pytest.raises(tg.ConfigError, match=r"strategy='grid'\) is invalid: it must be one of"
+                                             r" \('continuation', 'bisect'\)"):
+        _continued(tmp_path / "b", bands_truth, strategy="grid")
+    with pytest.raises(tg.ConfigError, match=r"tolerance=1\.0\) is invalid: it must be 0 or a"
+                                             r" positive whole multiple of resolution = 2\.5"):
+        _continued(tmp_path / "b", bands_truth, tolerance=1.0)
+
+
+def test_csv_alone_loads_the_same_table(tmp_path):
+    result, _ = _continued(tmp_path / "t", _table_truth(FIG3_LIKE))
+    only = tmp_path / "only"
+    only.mkdir()
+    (only / "t.csv").write_text((tmp_path / "t.csv").read_text())
+    table = SweepResult.load(only / "t")
+    assert table.grid == result.grid and table.options == result.options
+    assert [r["period"] for r in table.rows] == [r["period"] for r in result.rows]
+    assert [r["gamma"] for r in table.rows] == [r["gamma"] for r in result.rows]
