@@ -232,12 +232,12 @@ def main(argv=None) -> int:
     parser.add_argument("--resolution", type=float, default=None,
                         help="lattice step (default: the table's grid step)")
     parser.add_argument("--coarse-step", type=float, default=None,
-                        help="coarse step (default: the strategy's; continuation: half the"
-                             f" range, bisect: {DEFAULT_COARSE_FACTOR} x resolution)")
+                        help="coarse step (default: the strategy's; continuation/staggered: half"
+                             f" the range, bisect: {DEFAULT_COARSE_FACTOR} x resolution)")
     parser.add_argument("--strategy", choices=STRATEGIES, default="continuation",
-                        help="refinement strategy (default continuation, the scenes' default)")
+                        help="refinement strategy (default continuation, adaptive_sweep's)")
     parser.add_argument("--tolerance", type=float, default=None,
-                        help="edge tolerance (default: the strategy's; continuation: one"
+                        help="edge tolerance (default: the strategy's; continuation/staggered:"
                              " resolution step, bisect: 0)")
     parser.add_argument("--classes", type=int, nargs="+", default=None,
                         help="periods told apart (default: all)")

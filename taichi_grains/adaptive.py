@@ -32,7 +32,16 @@ Replayed on the full-grid Fig. 3 tables (``benchmarks/adaptive_vs_grid.py``, no 
 seeds): stated model 38 / 105 runs (0.36), closure 39 / 105 (0.37), all 14 / 14 period-2/3
 edges within one grid step each; the issue's 1/3 (35 runs) is NOT met. Known gap: a narrow band
 missed by every coarse point and moving by 1-2 lattice steps per line is lost. Only flicker
-rule (a) applies to continuation. ``strategy="bisect"`` is the algorithm above, unchanged.
+rule (a) applies to continuation.
+``strategy="staggered"`` is continuation with the upper range end left out of the coarse grid
+on the lines of odd parity (sum of positions along the neighbour axes), run later only where
+a neighbour's upper end has another class than the line's highest finished point or no
+neighbour has run it, and with a band on both sides of a line interpolated only (not also
+extrapolated). Replayed: stated 35 / 105 (0.33), closure 37 / 105 (0.35), 14 / 14 each, so
+it is NOT the default: the rule that keeps a middle band's upper edge bracketed costs the
+closure table 2 runs; without it (34 / 35 runs) a band through the middle point of a line
+without the upper end was reported as reaching the range end. ``neighbour_keys=`` names the
+line keys whose neighbours the hints follow (default: all). ``strategy="bisect"`` is the algorithm above, unchanged.
 
 The class of a run is its ``period`` (``classify_period``), 0 where the run failed (status != 0);
 with ``classes=(2, 3)`` only those periods are told apart and every other outcome is one class,
@@ -107,10 +116,15 @@ holds a coarse point, so it is found. Replayed on a table with the classes of th
 (``benchmarks/adaptive_vs_grid.py --synthetic``; period-3 bands 1-3 points wide), 2 found every
 band of two or more points with 0.63 of the grid's runs; 3 and more missed the 2-point tripling
 bands at 70 and 80 Hz. No coarse step met the issue's target there (same edges with <= 1/3 of the
-runs): single-point bands are only seen by running every point."""
+runs): single-point bands are only seen by running every point. Used by ``strategy="bisect"``
+only; continuation and staggered default to the range ends and middle (coarse_step None)."""
 
-STRATEGIES = ("continuation", "bisect")
-"""``strategy=`` values: continuation (the default) or plain per-line bisection."""
+STRATEGIES = ("continuation", "staggered", "bisect")
+"""``strategy=`` values: continuation (the default), staggered (continuation with the upper
+range end dropped from the coarse grid of every other line) or plain per-line bisection."""
+
+CONTINUED = ("staggered", "continuation")
+"""The strategies that continue bands from line to line (hints, tolerance)."""
 
 OTHER = -1
 """Class of every run whose period is not in ``classes=`` (when that option is given)."""
@@ -130,9 +144,10 @@ class _Plan:
     flicker_seeds: tuple      # extra seeds at flickering points
     classes: tuple | None     # periods told apart (None: all)
     n_lines: int
-    strategy: str = "bisect"  # "continuation" or "bisect"
+    strategy: str = "bisect"  # one of STRATEGIES
     slack: int = 0            # edge tolerance in lattice steps (w)
     line_shape: tuple = ()    # values per line key (the lines are their product, last fastest)
+    neighbour_axes: tuple | None = None  # line-key axes the hints follow (None: all)
 
     @property
     def n_k(self) -> int:
@@ -158,11 +173,23 @@ class _Plan:
         k, s = divmod(rest, ns)
         return line, k, s
 
-    def coarse(self) -> list[int]:
+    @property
+    def axes(self) -> tuple:
+        """Indices of the line keys along which bands are continued."""
+        if self.neighbour_axes is None:
+            return tuple(range(len(self.line_shape)))
+        return self.neighbour_axes
+
+    def coarse(self, line: int | None = None) -> list[int]:
+        """The coarse lattice points (of ``line``: staggered drops the upper range end on the
+        lines of odd parity, the sum of their positions along the neighbour axes)."""
         last = self.n_k - 1
         ks = list(range(0, last + 1, self.step))
         if ks[-1] != last:
             ks.append(last)
+        if (self.strategy == "staggered" and line is not None and self.axes and len(ks) > 2
+                and sum(_unravel(line, self.line_shape)[a] for a in self.axes) % 2):
+            ks.pop()
         return ks
 
     def neighbours(self, line: int) -> list[tuple[int, int | None]]:
@@ -173,6 +200,8 @@ class _Plan:
         position = list(_unravel(line, self.line_shape))
         out = []
         for axis, size in enumerate(self.line_shape):
+            if axis not in self.axes:
+                continue
             for d in (-1, 1):
                 near, far = position[axis] + d, position[axis] + 2 * d
                 if not 0 <= near < size:
@@ -307,6 +336,8 @@ def _predictions(plan: _Plan, line: int, bands: Sequence) -> list[tuple[int, flo
     interpolated between them."""
     out = []
     near = plan.neighbours(line)
+    if plan.strategy == "staggered":
+        return _predictions_staggered(plan, line, bands, near)
     for neighbour, beyond in near:
         for c, lo, hi in bands[neighbour]:
             far = _nearest_band(bands[beyond], c, lo, hi) if beyond is not None else None
@@ -321,6 +352,33 @@ def _predictions(plan: _Plan, line: int, bands: Sequence) -> list[tuple[int, flo
                     other = _nearest_band(bands[above], c, lo, hi)
                     if other is not None:
                         out.append((c, 0.5 * (lo + other[1]), 0.5 * (hi + other[2])))
+    return out
+
+
+def _predictions_staggered(plan: _Plan, line: int, bands: Sequence, near) -> list[tuple]:
+    """``_predictions`` of ``strategy="staggered"``: a neighbour's band that the line on the
+    opposite side also has (centres within a coarse interval) is only interpolated between the
+    two, not extrapolated from either as well; every other band is continued as in
+    ``_predictions``. (Interpolated and extrapolated predictions of one band differ by a step
+    or two, and probing both cost 1-3 runs per band on the Fig. 3 tables.)"""
+    out = []
+    reach = 2 * _max_shift(plan)
+    for neighbour, beyond in near:
+        opposite = [a for a, _ in near if a != neighbour and _opposite(plan, line, neighbour, a)]
+        for c, lo, hi in bands[neighbour]:
+            both = False
+            for other_line in opposite:
+                other = _nearest_band(bands[other_line], c, lo, hi)
+                if other is not None and max(abs(lo - other[1]), abs(hi - other[2])) <= reach:
+                    out.append((c, 0.5 * (lo + other[1]), 0.5 * (hi + other[2])))
+                    both = True
+            if both:
+                continue
+            far = _nearest_band(bands[beyond], c, lo, hi) if beyond is not None else None
+            if far is not None and max(abs(lo - far[1]), abs(hi - far[2])) <= _max_shift(plan):
+                out.append((c, 2 * lo - far[1], 2 * hi - far[2]))
+            else:
+                out.append((c, lo, hi))
     return out
 
 
@@ -365,8 +423,23 @@ def _round_decision(plan: _Plan, states: Sequence[Mapping]) -> list[list[tuple]]
     bands = [_bands(cls) for cls in classes]
     background = _background(classes)
     return [_line_decision(plan, states[line],
-                           _hints(plan, line, classes[line], bands, background))
+                           _hints(plan, line, classes[line], bands, background)
+                           | _top_end(plan, line, classes))
             for line in range(plan.n_lines)]
+
+
+def _top_end(plan: _Plan, line: int, classes: Sequence[Mapping[int, int]]) -> set[int]:
+    """The upper range end of a staggered line without it, when its neighbours do not vouch
+    for it: the line's highest finished class differs from the upper-end class of a
+    neighbour, or no neighbour has finished its upper end. (Without a point above, the
+    highest finished point's class is taken to reach the range end.)"""
+    last = plan.n_k - 1
+    cls = classes[line]
+    if plan.strategy != "staggered" or last in cls or not cls:
+        return set()
+    top = cls[max(cls)]
+    ends = [classes[n][last] for n, _ in plan.neighbours(line) if last in classes[n]]
+    return {last} if not ends or any(c != top for c in ends) else set()
 
 
 def plan_rounds(plan: _Plan, finished: Mapping[int, int]) -> tuple[list[list[tuple]], bool]:
@@ -379,7 +452,7 @@ def plan_rounds(plan: _Plan, finished: Mapping[int, int]) -> tuple[list[list[tup
     """
     state: list[dict] = [{} for _ in range(plan.n_lines)]
     current = [(plan.index(line, k, s), "coarse") for line in range(plan.n_lines)
-               for k in plan.coarse() for s in range(len(plan.seeds))]
+               for k in plan.coarse(line) for s in range(len(plan.seeds))]
     rounds = []
     while current:
         rounds.append(current)
@@ -440,7 +513,7 @@ def _lattice(lo, hi, resolution) -> tuple:
 
 def _check_arguments(base, along, lo, hi, coarse_step, resolution, seeds, flicker_seeds,
                      classes, lines, strategy="continuation",
-                     tolerance=None) -> tuple[_Plan, dict, dict]:
+                     tolerance=None, neighbour_keys=None) -> tuple[_Plan, dict, dict]:
     if not isinstance(base, SimulationConfig):
         raise ConfigError(f"adaptive_sweep(base_config={base!r}) is invalid: it must be a"
                           " SimulationConfig; give e.g. tg.SimulationConfig().")
@@ -478,7 +551,7 @@ def _check_arguments(base, along, lo, hi, coarse_step, resolution, seeds, flicke
                     f"use hi = {below:g} or {below + resolution:g}, or another resolution")
     if strategy not in STRATEGIES:
         raise _fail("strategy", strategy, f"it must be one of {STRATEGIES}",
-                    "give strategy='continuation' (the default) or 'bisect'")
+                    "give strategy='continuation' (the default), 'staggered' or 'bisect'")
     if coarse_step is None:
         coarse_step = _default_coarse_step(strategy, n, resolution)
     coarse_step = _number("coarse_step", coarse_step)
@@ -512,22 +585,51 @@ def _check_arguments(base, along, lo, hi, coarse_step, resolution, seeds, flicke
     grid["seed"] = list(seeds + flicker_seeds)
     n_lines = math.prod(len(v) for v in lines.values()) if lines else 1
     shape = tuple(len(v) for v in lines.values())
+    axes = _neighbour_axes(neighbour_keys, list(lines))
     plan = _Plan(along, lattice, m, seeds, flicker_seeds, classes, n_lines, strategy, slack,
-                 shape)
+                 shape, axes)
     adaptive = {"version": ADAPTIVE_VERSION, "strategy": strategy, "along": along, "lo": lo,
                 "hi": hi, "resolution": resolution, "coarse_step": coarse_step,
                 "tolerance": slack * resolution, "seeds": list(seeds),
                 "flicker_seeds": list(flicker_seeds),
                 "classes": None if classes is None else list(classes),
                 "line_keys": list(lines)}
+    if axes is not None:
+        # Stored only when given, so tables of the default (all line keys) keep their options.
+        adaptive["neighbour_keys"] = [list(lines)[a] for a in axes]
     return plan, grid, adaptive
+
+
+def _neighbour_axes(neighbour_keys, line_keys: list) -> tuple | None:
+    """``neighbour_keys`` as line-key axis indices (None: all line keys)."""
+    if neighbour_keys is None:
+        return None
+    if isinstance(neighbour_keys, str):
+        neighbour_keys = (neighbour_keys,)
+    try:
+        keys = list(neighbour_keys)
+    except TypeError:
+        keys = None
+    fix = (f"give None (all line keys) or some of {line_keys}, e.g."
+           f" neighbour_keys={line_keys[:1]!r}" if line_keys else
+           "give None: this sweep has a single line, so there are no neighbours")
+    if keys is None or not all(isinstance(k, str) for k in keys):
+        raise _fail("neighbour_keys", neighbour_keys, "it must be None or a sequence of line"
+                    " key names", fix)
+    unknown = [k for k in keys if k not in line_keys]
+    if unknown:
+        raise _fail("neighbour_keys", neighbour_keys, f"{unknown} is not a line key (the"
+                    f" lines of this sweep have keys {line_keys})", fix)
+    if len(set(keys)) != len(keys):
+        raise _fail("neighbour_keys", neighbour_keys, "a key is repeated", "give each key once")
+    return tuple(sorted(line_keys.index(k) for k in keys))
 
 
 def _default_coarse_step(strategy: str, n_steps: int, resolution):
     """``coarse_step`` when none is given: the range ends and its middle for continuation
     (the neighbouring lines' bands say where else to look), ``DEFAULT_COARSE_FACTOR`` lattice
     steps for bisection."""
-    if strategy == "continuation":
+    if strategy in CONTINUED:
         return max(1, math.ceil(n_steps / 2)) * resolution
     return DEFAULT_COARSE_FACTOR * resolution
 
@@ -535,7 +637,7 @@ def _default_coarse_step(strategy: str, n_steps: int, resolution):
 def _slack(strategy: str, tolerance, resolution) -> int:
     """``tolerance`` in lattice steps (None: one step for continuation, 0 for bisection)."""
     if tolerance is None:
-        return 1 if strategy == "continuation" else 0
+        return 1 if strategy in CONTINUED else 0
     tolerance = _number("tolerance", tolerance)
     w = _multiple(tolerance, resolution) if tolerance >= 0 else None
     if w is None:
@@ -552,12 +654,14 @@ def _plan_from_options(grid: Mapping, adaptive: Mapping) -> _Plan:
     m = _multiple(adaptive["coarse_step"], adaptive["resolution"])
     # Version-1 tables predate continuation and tolerance: plain bisection to one step.
     slack = _multiple(adaptive.get("tolerance", 0), adaptive["resolution"])
+    neighbours = adaptive.get("neighbour_keys")
     return _Plan(along, tuple(grid[along]), m, tuple(adaptive["seeds"]),
                  tuple(adaptive["flicker_seeds"]),
                  None if classes is None else tuple(classes),
                  math.prod(len(grid[k]) for k in lines) if lines else 1,
                  adaptive.get("strategy", "bisect"), slack,
-                 tuple(len(grid[k]) for k in lines))
+                 tuple(len(grid[k]) for k in lines),
+                 None if neighbours is None else tuple(lines.index(k) for k in neighbours))
 
 
 # ----------------------------------------------------------------------------- results
@@ -768,7 +872,8 @@ def adaptive_sweep(base_config: SimulationConfig, out: str | os.PathLike, *,
                    coarse_step: float | None = None, resolution: float = 2.5,
                    seeds: Sequence[int] = (1,), flicker_seeds: Sequence[int] = (2, 3),
                    classes: Sequence[int] | None = None, strategy: str = "continuation",
-                   tolerance: float | None = None, batch_size: int | None = None,
+                   tolerance: float | None = None,
+                   neighbour_keys: str | Sequence[str] | None = None, batch_size: int | None = None,
                    progress: bool | Callable | None = None, executor=None,
                    runner: Callable | None = None, transient: float | None = None,
                    criterion: Mapping | None = None, height_stride: int | None = None,
@@ -800,6 +905,25 @@ def adaptive_sweep(base_config: SimulationConfig, out: str | os.PathLike, *,
     classes : tuple of int or None
         None: every period (and 0 for a failed run) is its own class. A tuple of periods, e.g.
         (2, 3): only those are told apart, every other outcome is one class (-1).
+    strategy : str
+        "continuation" (default): coarse grid of the range ends and middle (coarse_step None),
+        brackets of <= 2 * tolerance / resolution + 1 steps final, neighbouring lines' bands
+        probed ("hint" runs). "staggered": the same with the upper end dropped from the coarse
+        grid of every other line (run later where the neighbours do not vouch for its class);
+        replayed on Fig. 3: 35 / 37 runs of 105 (stated / closure) vs 38 / 39, 14 / 14 edges.
+        "bisect": per-line bisection to one step on a ``DEFAULT_COARSE_FACTOR`` coarse grid.
+        Failure mode of the continued strategies: a narrow band missed by every coarse point
+        and moving 1-2 lattice steps per line can be lost.
+    tolerance : float or None
+        How far a reported edge (``band_edges`` lower_edge / upper_edge) may lie from the
+        lattice's edge, a whole multiple of resolution; None: one resolution for continuation
+        and staggered, 0 (exact bracket) for bisect. Holds when the class changes once in the
+        final bracket.
+    neighbour_keys : str, sequence of str or None
+        The line keys along which bands are continued from line to line (hints, and the
+        staggered parity); None (default): all line keys; () none (each line alone). A name
+        that is not a line key, a repeat or a non-string is a ConfigError. Stored in the table
+        only when given.
     batch_size, progress, executor, transient, criterion, height_stride, n_compartments
         As for ``tg.sweep``. A progress callable gets ``(done, total, elapsed_s, eta_s)`` with
         ``total`` = the runs known so far (it grows with every round).
@@ -825,7 +949,7 @@ def adaptive_sweep(base_config: SimulationConfig, out: str | os.PathLike, *,
     """
     plan, grid, adaptive = _check_arguments(base_config, along, lo, hi, coarse_step,
                                             resolution, seeds, flicker_seeds, classes, lines,
-                                            strategy, tolerance)
+                                            strategy, tolerance, neighbour_keys)
     criterion = {k: _python_scalar(v) for k, v in dict(criterion or {}).items()}
     criterion.setdefault("max_period", 4)
     for key, value in criterion.items():

@@ -486,7 +486,7 @@ def test_continuation_resumes_exactly_the_missing_points(tmp_path, fail_at):
 
 def test_bad_strategy_and_tolerance(tmp_path):
     with pytest.raises(tg.ConfigError, match=r"strategy='grid'\) is invalid: it must be one of"
-                                             r" \('continuation', 'bisect'\)"):
+                                             r" \('continuation', 'staggered', 'bisect'\)"):
         _continued(tmp_path / "b", bands_truth, strategy="grid")
     with pytest.raises(tg.ConfigError, match=r"tolerance=1\.0\) is invalid: it must be 0 or a"
                                              r" positive whole multiple of resolution = 2\.5"):
@@ -502,3 +502,37 @@ def test_csv_alone_loads_the_same_table(tmp_path):
     assert table.grid == result.grid and table.options == result.options
     assert [r["period"] for r in table.rows] == [r["period"] for r in result.rows]
     assert [r["gamma"] for r in table.rows] == [r["gamma"] for r in result.rows]
+
+
+def test_staggered_drops_the_upper_end_on_odd_lines_and_finds_the_edges(tmp_path):
+    result, runner = _continued(tmp_path / "st", _table_truth(FIG3_LIKE), strategy="staggered")
+    _assert_edges_within_one_step(result, FIG3_LIKE)
+    coarse_40 = {r["frequency"] for r in result.rows
+                 if r["gamma"] == 40.0 and r["adaptive_role"] == "coarse"}
+    assert coarse_40 == {30.0, 50.0, 70.0, 90.0}
+    # Measured: 35 of 105 (continuation: 38), nothing run twice.
+    assert result.n_runs == len(set(runner.runs)) == 35
+
+
+def test_staggered_runs_the_upper_end_under_a_band_at_the_middle(tmp_path):
+    # 60 Hz (odd line, no coarse 40) has period 4 at its middle point 22.5: its upper edge
+    # needs a point above, so the upper end 40 is run and the edge 27.5 is bracketed.
+    table = {60.0: {20.0: 4, 22.5: 4, 25.0: 4, 27.5: 4}}
+    result, _ = _continued(tmp_path / "mid", _table_truth(table), strategy="staggered")
+    e = band_edges(result, "frequency", period=4)[60.0]
+    assert 40.0 in _gammas(result, 60.0)
+    assert abs(e["upper_edge"] - 27.5) <= 2.5 and abs(e["lower_edge"] - 20.0) <= 2.5
+
+
+def test_neighbour_keys_limit_the_hints_and_bad_values_are_refused(tmp_path):
+    # With no neighbour axes, 60 Hz / 17.5 (found by the neighbours' hints) is never run.
+    result, _ = _continued(tmp_path / "none", _table_truth(FIG3_LIKE), neighbour_keys=())
+    assert not [r for r in result.rows if r["adaptive_role"] == "hint"]
+    assert 17.5 not in _gammas(result, 60.0)
+    assert result.adaptive["neighbour_keys"] == []
+    same, _ = _continued(tmp_path / "all", _table_truth(FIG3_LIKE), neighbour_keys="frequency")
+    assert same.n_runs == 38 and "neighbour_keys" in same.adaptive
+    for bad, rule in (("gamma", r"\['gamma'\] is not a line key"), ([1], "sequence of line key"),
+                      (["frequency", "frequency"], "a key is repeated")):
+        with pytest.raises(tg.ConfigError, match=rf"neighbour_keys=.*is invalid: .*{rule}"):
+            _continued(tmp_path / "bad", _table_truth(FIG3_LIKE), neighbour_keys=bad)
