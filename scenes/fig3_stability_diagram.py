@@ -16,11 +16,23 @@ Gamma steps of 2.5 resolve the tripling band edges to +-1.25; finer steps double
 
 ``--quick``: 2 x 3 points, N = 100 in a 50 d wide container, 0.5 s, transient 0.2 s (< 60 s).
 
+``--adaptive``: ``tg.adaptive_sweep`` instead of the full grid, over the same lattice (Gamma =
+5, 7.5, ..., 40; one line per f): the ends and the middle of each line first, then bisection
+towards every change of period class, the bands of the neighbouring frequencies probed (role
+"hint"), seeds 2 and 3 added where the class flickers (majority class). The figure shades the
+points run by their class as the full grid's does, marks them by role (coarse / bisection /
+hint / flicker), leaves the lattice points not run as faint dots and draws the period-2 and
+period-3 band edges of ``adaptive.band_edges`` with their reported error. Its table is
+``fig3_stability_adaptive[_quick][_closure].*`` (never mixed with a full-grid table); the PNG
+keeps the full grid's name. With ``--quick``: f = 40, 70 Hz on the full Gamma lattice (N = 100,
+0.5 s; about 10 s). ``--gamma`` with ``--adaptive`` must be evenly spaced (the lattice).
+
 Outputs (in ``--out``, default ``renders/``, ``renders/quick/`` with ``--quick``):
 ``fig3_stability[_quick].csv/.npz`` (the sweep
-table; rerunning resumes it), ``..._single_particle.npz`` and ``fig3_stability[_quick].png``.
+table; rerunning resumes it), ``..._single_particle.npz`` and ``fig3_stability[_quick].png``;
+``--model closure`` adds ``_closure``.
 
-    python scenes/fig3_stability_diagram.py [--quick] [--out DIR] [--batch-size B]
+    python scenes/fig3_stability_diagram.py [--quick] [--adaptive] [--out DIR] [--batch-size B]
                                             [--dask SCHEDULER_ADDRESS]
 """
 
@@ -35,9 +47,15 @@ import time
 import numpy as np
 
 import taichi_grains as tg
+from taichi_grains.adaptive import band_edges
+from taichi_grains.errors import ConfigError
 from taichi_grains.laws import ConstantRestitution
 from taichi_grains.reference import lid_touch_estimate, orbit_period
-from taichi_grains.render.diagram import stability_diagram
+from taichi_grains.render.diagram import (
+    adaptive_points,
+    adaptive_stability_diagram,
+    stability_diagram,
+)
 from taichi_grains.render.metadata import save_figure
 from taichi_grains.sweep import period_bands
 from taichi_grains.trajectory import atomic_write
@@ -50,6 +68,28 @@ US_PER_STEP = 27.0
 FULL = {"frequency": [30.0, 40.0, 50.0, 60.0, 70.0, 80.0, 90.0],
         "gamma": [5.0 + 2.5 * k for k in range(15)]}
 QUICK = {"frequency": [40.0, 70.0], "gamma": [10.0, 20.0, 30.0]}
+# --quick --adaptive: the full lattice (runs are cheap; the refinement has room to work).
+QUICK_ADAPTIVE_GAMMA = FULL["gamma"]
+
+
+def adaptive_stem(name: str) -> str:
+    """Table stem of the adaptive sweep: its own, so it never resumes into a full-grid table
+    (fig3_stability_quick -> fig3_stability_adaptive_quick; other names get _adaptive)."""
+    if name.startswith("fig3_stability"):
+        return "fig3_stability_adaptive" + name[len("fig3_stability"):]
+    return name + "_adaptive"
+
+
+def gamma_lattice(gammas) -> dict:
+    """``lo``, ``hi``, ``resolution`` of an evenly spaced, increasing Gamma list (adaptive_sweep's
+    lattice ``lo + k * resolution``)."""
+    g = np.asarray(gammas, float)
+    steps = np.diff(g)
+    if g.size < 2 or np.any(steps <= 0) or not np.allclose(steps, steps[0], rtol=1e-9):
+        raise ConfigError(f"--gamma {[float(v) for v in g]} is invalid with --adaptive: the adaptive sweep"
+                          " runs on a lattice lo + k * step, so give two or more increasing,"
+                          " evenly spaced values, e.g. --gamma 5 7.5 10 12.5 15.")
+    return {"lo": float(g[0]), "hi": float(g[-1]), "resolution": float(steps[0])}
 
 
 def free_height(config: tg.SimulationConfig) -> float:
@@ -100,6 +140,8 @@ def main(argv=None) -> int:
     parser.add_argument("--gamma", type=float, nargs="+", default=None,
                         help="override the Gamma grid")
     parser.add_argument("--name", default=None, help="output name (default fig3_stability)")
+    parser.add_argument("--adaptive", action="store_true",
+                        help="tg.adaptive_sweep over the same lattice (table <name>_adaptive)")
     args = parser.parse_args(argv)
 
     args.out = args.out or ("renders/quick" if args.quick else "renders")
@@ -114,15 +156,25 @@ def main(argv=None) -> int:
         base = tg.SimulationConfig.paper("wet", args.model)
         grid, transient, name = FULL, None, "fig3_stability" + model
         model_gammas = np.arange(5.0, 40.01, 1.0)
+    if args.adaptive and args.quick:
+        grid = dict(grid, gamma=QUICK_ADAPTIVE_GAMMA)
     grid = {"frequency": args.frequency or grid["frequency"], "gamma": args.gamma or grid["gamma"]}
     name = args.name or name
-    out = os.path.join(args.out, name)
+    png = os.path.join(args.out, name)
+    out = os.path.join(args.out, adaptive_stem(name)) if args.adaptive else png
+    if args.adaptive:
+        try:
+            lattice = gamma_lattice(grid["gamma"])
+        except ConfigError as err:
+            parser.error(str(err))
     cores = os.cpu_count() or 1
     configs = [base.replace(frequency=f, gamma=g) for g in grid["gamma"]
                for f in grid["frequency"]]
     minutes = estimate_seconds(configs, US_PER_STEP, cores) / 60
     print(f"{name}: {len(configs)} points, estimated {minutes:.1f} min of engine time on"
-          f" {cores} cores ({US_PER_STEP:g} us/step at N = 700, wet)", flush=True)
+          f" {cores} cores ({US_PER_STEP:g} us/step at N = 700, wet)"
+          + (" for the full grid; the adaptive sweep runs a part of them" if args.adaptive
+             else ""), flush=True)
 
     executor = None
     if args.dask:
@@ -133,9 +185,15 @@ def main(argv=None) -> int:
     batch = args.batch_size
     if batch is None and args.quick:  # one engine for all points: fewer setups
         batch = len(configs)
-    result = tg.sweep(base, out=out, executor=executor, batch_size=batch,
-                      progress=True, transient=transient, gamma=grid["gamma"],
-                      frequency=grid["frequency"])
+    if args.adaptive:
+        result = tg.adaptive_sweep(base, out, executor=executor, batch_size=batch,
+                                   progress=True, transient=transient,
+                                   frequency=grid["frequency"], **lattice)
+        print(f"adaptive: {result.n_runs} runs of the full grid's {len(configs)} points")
+    else:
+        result = tg.sweep(base, out=out, executor=executor, batch_size=batch,
+                          progress=True, transient=transient, gamma=grid["gamma"],
+                          frequency=grid["frequency"])
     sweep_s = time.perf_counter() - t0
     if sweep_s > 1.0:
         # Points resumed from an earlier run are in the count but not in the time.
@@ -147,27 +205,50 @@ def main(argv=None) -> int:
     h = free_height(base)
     t1 = time.perf_counter()
     model = single_particle_map(grid["frequency"], model_gammas, h, args.quick)
-    atomic_write(out + "_single_particle.npz", lambda fh: np.savez(fh, **model))
+    atomic_write(png + "_single_particle.npz", lambda fh: np.savez(fh, **model))
     print(f"single-particle map ({model['period'].size} orbits, h = {h / D:.2f} d):"
           f" {time.perf_counter() - t1:.1f} s")
     fs = np.linspace(min(grid["frequency"]), max(grid["frequency"]), 50)
     lid = {"frequency": fs, "gamma": [lid_touch_estimate(f, h) - 1.0 for f in fs]}
-    fig = stability_diagram(result.rows, model=model, lid_touch=lid,
-                            title=f"wet, {args.model} model, N = {base.n_particles},"
-                                  f" {base.duration:g} s;"
-                                  f" single particle h = {h / D:.2f} d")
-    save_figure(fig, out + ".png", sources=base, labels=["base config"],
-                extra={"sweep": out + ".npz", "grid": grid, "single_particle_h": h})
-
-    for period in (2, 3):
-        bands = period_bands(result, "frequency", "gamma", period=period)
-        print(f"period {period} (simulated) per f: " + ", ".join(
-            f"{f:g} Hz: {b['values'] or '-'}" for f, b in bands.items()))
+    title = (f"wet, {args.model} model, N = {base.n_particles}, {base.duration:g} s;"
+             f" single particle h = {h / D:.2f} d")
+    if args.adaptive:
+        fig = adaptive_figure(result, model, lid, title, len(configs))
+    else:
+        fig = stability_diagram(result.rows, model=model, lid_touch=lid, title=title)
+    save_figure(fig, png + ".png", sources=base, labels=["base config"],
+                extra={"sweep": out + ".npz", "grid": grid, "single_particle_h": h,
+                       "adaptive": args.adaptive})
+    print_bands(result, args.adaptive)
     for i, f in enumerate(model["frequency"]):
         g3 = model["gamma"][model["period"][i] == 3]
         print(f"single particle f = {f:g} Hz: period 3 at Gamma = {list(np.round(g3, 2))}")
-    print(f"wrote {out}.csv, {out}.npz, {out}.png")
+    print(f"wrote {out}.csv, {out}.npz, {png}.png")
     return 0
+
+
+def adaptive_figure(result, model: dict, lid: dict, title: str, n_grid: int):
+    """The adaptive stability diagram: points run by role, lattice left out, band edges."""
+    edges = {p: band_edges(result, "frequency", period=p) for p in (2, 3)}
+    return adaptive_stability_diagram(
+        adaptive_points(result), result.grid, edges=edges, model=model, lid_touch=lid,
+        title=f"{title}\nadaptive sweep: {result.n_runs} runs of the grid's {n_grid} points")
+
+
+def print_bands(result, adaptive: bool) -> None:
+    """Per period 2 and 3 and per f: the Gamma values (full grid) or the reported edges."""
+    for period in (2, 3):
+        if adaptive:
+            edges = band_edges(result, "frequency", period=period)
+            print(f"period {period} edges per f: " + ", ".join(
+                f"{f:g} Hz: " + ("-" if math.isnan(e["lower"]) else
+                                 f"{e['lower_edge']:g}+-{e['lower_error']:g} .."
+                                 f" {e['upper_edge']:g}+-{e['upper_error']:g}")
+                for f, e in edges.items()))
+        else:
+            bands = period_bands(result, "frequency", "gamma", period=period)
+            print(f"period {period} (simulated) per f: " + ", ".join(
+                f"{f:g} Hz: {b['values'] or '-'}" for f, b in bands.items()))
 
 
 if __name__ == "__main__":

@@ -19,7 +19,18 @@ values per panel (20 points, < 60 s). Outputs: ``fig4_<panel>[_quick].csv/.npz``
 ``fig4_parameter_study[_quick].png`` in ``--out`` (default ``renders/``, ``renders/quick/``
 with ``--quick``); ``--model closure`` adds a ``_closure`` suffix.
 
-    python scenes/fig4_parameter_study.py [--quick] [--out DIR] [--batch-size B] [--panels a b]
+``--adaptive``: each panel is a ``tg.adaptive_sweep`` over the same Gamma lattice (10, 12.5, ...,
+40), one line per parameter value, instead of the full grid; panel (a) runs one adaptive sweep
+per law, so the frequencies of one law are neighbours only of each other. Each panel then shows
+per parameter value the period-3 band between the reported edges of ``adaptive.band_edges``
+(error bars: their ``lower_error``/``upper_error``, at most one Gamma step of 2.5 by default)
+and small dots at the Gamma values actually run (filled: period 3). Tables:
+``fig4_<panel>_adaptive[_quick][_closure].*``, panel (a) ``fig4_a_{dry,wet}_adaptive...``; the
+PNG keeps its name. With ``--quick`` the lattice is the same and the parameter values the quick
+ones.
+
+    python scenes/fig4_parameter_study.py [--quick] [--adaptive] [--out DIR] [--batch-size B]
+                                          [--panels a b]
 """
 
 from __future__ import annotations
@@ -32,11 +43,18 @@ import sys
 import time
 
 import taichi_grains as tg
-from taichi_grains.render.diagram import threshold_panels
+from taichi_grains.adaptive import band_edges
+from taichi_grains.render.diagram import (
+    adaptive_points,
+    adaptive_threshold_panels,
+    threshold_panels,
+)
 from taichi_grains.render.metadata import save_figure
 from taichi_grains.sweep import period_bands
 
 D = 0.8e-3
+# The adaptive sweeps' Gamma lattice: the full grid's, 10, 12.5, ..., 40 (quick runs too).
+LATTICE = {"lo": 10.0, "hi": 40.0, "resolution": 2.5}
 
 
 def panel_specs(quick: bool, model: str = "stated") -> dict:
@@ -96,6 +114,58 @@ def _panel_series(key: str, result, grid: dict) -> dict:
         "step": next(iter(bands.values()))["step"]}]}
 
 
+def gammas_of(lattice: dict) -> list[float]:
+    """The lattice ``lo + k * resolution`` up to ``hi``."""
+    n = round((lattice["hi"] - lattice["lo"]) / lattice["resolution"])
+    return [lattice["lo"] + k * lattice["resolution"] for k in range(n + 1)]
+
+
+def law_name(law) -> str:
+    return "dry" if isinstance(law, tg.DryRestitution) else "wet"
+
+
+def adaptive_runs(key: str, grid: dict, base, out_dir: str, suffix: str, **options) -> list:
+    """The panel's adaptive sweeps: ``[(label, AdaptiveResult, line key, x values), ...]``.
+
+    Panel (a) is one sweep per law (lines = frequencies), so a dry line is never taken as the
+    neighbour of a wet one; the other panels are one sweep with one line per parameter value.
+    """
+    if key == "a":
+        out = []
+        for law in grid["restitution"]:
+            stem = os.path.join(out_dir, f"fig4_a_{law_name(law)}_adaptive{suffix}")
+            result = tg.adaptive_sweep(base.replace(restitution=law), stem,
+                                       frequency=grid["frequency"], **LATTICE, **options)
+            out.append((law_name(law), result, "frequency", list(grid["frequency"])))
+        return out
+    (line_key, values), = grid.items()
+    x = {"b": lambda v: v, "c": lambda v: v.st_c, "d": lambda v: v.e_inf}[key]
+    result = tg.adaptive_sweep(base, os.path.join(out_dir, f"fig4_{key}_adaptive{suffix}"),
+                               **{line_key: values}, **LATTICE, **options)
+    return [("wet", result, line_key, [x(v) for v in values])]
+
+
+def _adaptive_series(label: str, result, line_key: str, x: list) -> dict:
+    """One series of ``adaptive_threshold_panels``: edges, errors and the runs per line."""
+    edges = band_edges(result, line_key, period=3)
+    points = adaptive_points(result)
+    runs = [[(p["gamma"], p["class"]) for p in points if p[line_key] == lv] for lv in edges]
+    entries = list(edges.values())
+    return {"label": label, "x": x, "runs": runs,
+            **{k: [e[k] for e in entries] for k in ("lower_edge", "upper_edge",
+                                                    "lower_error", "upper_error")},
+            "lower": [e["lower_edge"] for e in entries],
+            "upper": [e["upper_edge"] for e in entries], "n_runs": result.n_runs}
+
+
+def adaptive_panel(key: str, runs: list, base) -> dict:
+    title = TITLES[key].format(n=base.n_particles, f=base.frequency)
+    xlabel = {"a": "f [Hz]", "b": "N", "c": "St$_c$", "d": "$e_{inf}$"}[key]
+    series = [_adaptive_series(*r) for r in runs]
+    n = sum(s["n_runs"] for s in series)
+    return {"title": f"{title}; {n} runs", "xlabel": xlabel, "series": series}
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--quick", action="store_true", help="20 points, N = 100, 0.5 s")
@@ -107,6 +177,9 @@ def main(argv=None) -> int:
                         help="systems per engine (default: CPU cores)")
     parser.add_argument("--panels", nargs="+", default=["a", "b", "c", "d"],
                         choices=["a", "b", "c", "d"], help="panels to run")
+    parser.add_argument("--adaptive", action="store_true",
+                        help="tg.adaptive_sweep per panel over the same Gamma lattice"
+                             " (tables fig4_<panel>_adaptive...)")
     args = parser.parse_args(argv)
 
     specs, gammas = panel_specs(args.quick, args.model)
@@ -122,7 +195,12 @@ def main(argv=None) -> int:
     cores = os.cpu_count() or 1
     n_points = sum(len(gammas) * math.prod(len(v) for v in spec.values())
                    for k, spec in specs.items() if k in args.panels)
-    print(f"fig4: {n_points} points in panels {args.panels}", flush=True)
+    if args.adaptive:
+        n_points = sum(len(gammas_of(LATTICE)) * math.prod(len(v) for v in spec.values())
+                       for k, spec in specs.items() if k in args.panels)
+    print(f"fig4: {n_points} points in panels {args.panels}"
+          + (" in the full grid; the adaptive sweeps run a part of them" if args.adaptive
+             else ""), flush=True)
     panels = []
     t0 = time.perf_counter()
     for key in args.panels:
@@ -130,7 +208,13 @@ def main(argv=None) -> int:
         out = os.path.join(args.out, f"fig4_{key}{suffix}")
         batch = args.batch_size
         if batch is None and args.quick:  # one engine per panel: fewer setups
-            batch = len(gammas) * math.prod(len(v) for v in grid.values())
+            n_gamma = len(gammas_of(LATTICE)) if args.adaptive else len(gammas)
+            batch = n_gamma * math.prod(len(v) for v in grid.values())
+        if args.adaptive:
+            runs = adaptive_runs(key, grid, base, args.out, suffix, batch_size=batch,
+                                 progress=True, transient=transient)
+            panels.append(adaptive_panel(key, runs, base))
+            continue
         result = tg.sweep(base, out=out, batch_size=batch, progress=True,
                           transient=transient, gamma=gammas, **grid)
         panel = _panel_series(key, result, grid)
@@ -139,12 +223,26 @@ def main(argv=None) -> int:
             print(f"panel {key} {s['label']}: x = {s['x']}, period-3 lower = {s['lower']},"
                   f" upper = {s['upper']}")
     elapsed = time.perf_counter() - t0
-    print(f"fig4 sweeps: {n_points} points in {elapsed:.1f} s on {cores} cores")
-    fig = threshold_panels(panels, ylim=(min(gammas), max(gammas)))
+    if args.adaptive:
+        n_runs = sum(s["n_runs"] for p in panels for s in p["series"])
+        print(f"fig4 adaptive sweeps: {n_runs} runs in {elapsed:.1f} s on {cores} cores")
+    else:
+        print(f"fig4 sweeps: {n_points} points in {elapsed:.1f} s on {cores} cores")
+    if args.adaptive:
+        for key, panel in zip(args.panels, panels):
+            for s in panel["series"]:
+                print(f"panel {key} {s['label']}: x = {s['x']}, period-3 lower edge ="
+                      f" {s['lower']} +- {s['lower_error']}, upper edge = {s['upper']} +-"
+                      f" {s['upper_error']} ({s['n_runs']} runs)")
+        fig = adaptive_threshold_panels(panels, ylim=(LATTICE["lo"], LATTICE["hi"]))
+    else:
+        fig = threshold_panels(panels, ylim=(min(gammas), max(gammas)))
     path = os.path.join(args.out, f"fig4_parameter_study{suffix}.png")
     save_figure(fig, path, sources=base, labels=["base config"],
                 extra={"panels": {k: {g: [str(v) for v in vals] for g, vals in specs[k].items()}
-                                  for k in args.panels}, "gamma": gammas})
+                                  for k in args.panels},
+                       "gamma": gammas_of(LATTICE) if args.adaptive else gammas,
+                       "adaptive": LATTICE if args.adaptive else None})
     print(f"wrote {path}")
     return 0
 

@@ -4,14 +4,20 @@ Runs, in order, Figs. 1-6, the video, the paper comparison and the closure study
 this folder, each as its own ``main``), with one progress bar over the parts, and writes
 ``renders/paper_timing.md`` (+ ``.json``): the wall time of each part and the total.
 
+Figs. 3 and 4 run as adaptive sweeps (``--adaptive`` of their scenes: the period-class changes
+along Gamma refined by bisection instead of the full grid); ``--full-grid`` runs their full grids
+instead (no ``--adaptive``). The two write different tables and the same PNG.
+
 Resumable: a finished part is recorded in ``renders/paper_progress[_closure].json`` and skipped
-on a restart (``--force`` reruns everything); the sweeps inside Figs. 3 and 4 and the closure
-study resume point by point on their own, so a killed run loses no finished point.
+on a restart (``--force`` reruns everything; a Fig. 3 or 4 part finished in the other mode,
+adaptive or full grid, is run again); the sweeps inside Figs. 3 and 4 and the closure study
+resume point by point on their own, so a killed run loses no finished point.
 
     python scenes/paper.py                     # stated model, full length (~2 h on 2 cores)
     python scenes/paper.py --model closure     # the closure model
     python scenes/paper.py --quick             # smoke test into renders/quick/
     python scenes/paper.py --only fig1 fig5    # some parts
+    python scenes/paper.py --full-grid         # Figs. 3 and 4 on their full grids
 """
 
 from __future__ import annotations
@@ -56,7 +62,24 @@ def part_argv(key: str, takes_model: bool, out_option: str, args) -> list[str]:
         argv += ["--model", args.model]
     if key in ("fig1", "fig2", "fig5", "fig6", "video", "comparison") and not args.quick:
         argv += ["--threads", str(args.threads)]
+    if key in ADAPTIVE_PARTS and not args.full_grid:
+        argv.append("--adaptive")
     return argv
+
+
+ADAPTIVE_PARTS = ("fig3", "fig4")
+"""Parts whose scene takes ``--adaptive`` (the default here; ``--full-grid`` leaves it out)."""
+
+
+def finished_before(done: dict, key: str, scene_argv: list[str]) -> bool:
+    """True if the part is recorded as finished in the same mode (adaptive or full grid)."""
+    if key not in done:
+        return False
+    if key not in ADAPTIVE_PARTS:
+        return True
+    # A record without the mode's flag is a full-grid run (older records included).
+    was_adaptive = "--adaptive" in done[key].get("command", "").split()
+    return was_adaptive == ("--adaptive" in scene_argv)
 
 
 def main(argv=None) -> int:
@@ -69,6 +92,8 @@ def main(argv=None) -> int:
     p.add_argument("--force", action="store_true", help="rerun parts recorded as finished")
     p.add_argument("--threads", type=int, default=os.cpu_count() or 1,
                    help="CPU threads (default: all cores)")
+    p.add_argument("--full-grid", action="store_true",
+                   help="Figs. 3 and 4 on their full grids (default: adaptive sweeps)")
     args = p.parse_args(argv)
     import taichi_grains as tg
 
@@ -88,12 +113,12 @@ def main(argv=None) -> int:
     start = time.perf_counter()
     with progress_bar(len(parts), True, unit="part", desc="paper") as bar:
         for n, (key, what, module, takes_model, out_option) in enumerate(parts):
-            if key in done:
+            scene_argv = part_argv(key, takes_model, out_option, args)
+            if finished_before(done, key, scene_argv):
                 print(f"[{key}] {what}: finished before ({done[key]['seconds']:.0f} s), skipped",
                       flush=True)
                 bar.update_to(n + 1)
                 continue
-            scene_argv = part_argv(key, takes_model, out_option, args)
             print(f"[{key}] {what}: python scenes/{module}.py {' '.join(scene_argv)}",
                   flush=True)
             t0 = time.perf_counter()
@@ -117,7 +142,8 @@ def write_timing(args, done: dict, total: float, tag: str) -> None:
     lines = [f"# The whole paper, {args.model} model{' (QUICK smoke test)' if args.quick else ''}",
              "", "Written by `python scenes/paper.py"
              + (f" --model {args.model}" if args.model != "stated" else "")
-             + (" --quick" if args.quick else "") + "` on "
+             + (" --quick" if args.quick else "")
+             + (" --full-grid" if args.full_grid else "") + "` on "
              + time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()) + f", {os.cpu_count()} cores."
              " A part finished in an earlier invocation keeps the time it took then.", "",
              "| part | wall time [s] | command |", "|---|---|---|"]

@@ -342,3 +342,91 @@ def test_stability_diagram_rings_the_points_with_persistent_kinks():
     np.testing.assert_array_equal(ringed[0].get_offsets(), [[70.0, 30.0]])
     none = stability_diagram([dict(r, kink_fraction=0.2) for r in rows[:4]])
     assert not [c for c in none.axes[0].collections if "kinks" in str(c.get_label())]
+
+
+# ----------------------------------------------------------------------------- adaptive figures
+ADAPTIVE_FREQS = [30.0, 50.0, 70.0, 90.0]
+
+
+def _adaptive_truth(frequency, gamma, seed):
+    """Period 2 at 10-15 and a period-3 band rising with f (none at 30 Hz)."""
+    if 10.0 <= gamma <= 15.0:
+        return 2
+    if frequency >= 50.0 and 15.0 + frequency / 10.0 <= gamma <= 25.0 + frequency / 10.0:
+        return 3
+    return 1
+
+
+def _fake_runner(configs, **options):
+    """sweep.run_batch's contract from _adaptive_truth (no simulation)."""
+    records = []
+    for c in configs:
+        c = c if isinstance(c, tg.SimulationConfig) else tg.SimulationConfig.from_dict(c)
+        row = {"status": 0, "message": "", "period": _adaptive_truth(c.frequency, c.gamma, c.seed)}
+        records.append({"row": row, "series": {"zcm": np.zeros(2)}})
+    return records
+
+
+@pytest.fixture(scope="module")
+def adaptive_result(tmp_path_factory):
+    base = tg.SimulationConfig(n_particles=60, width=40 * 0.8e-3, duration=0.3)
+    return tg.adaptive_sweep(base, tmp_path_factory.mktemp("adaptive") / "fig3", lo=5.0,
+                             hi=40.0, resolution=2.5, transient=0.1, progress=False,
+                             runner=_fake_runner, frequency=ADAPTIVE_FREQS)
+
+
+def test_adaptive_stability_diagram_shows_the_runs_the_lattice_and_the_edges(adaptive_result,
+                                                                              tmp_path):
+    from taichi_grains.adaptive import band_edges
+    from taichi_grains.render.diagram import adaptive_points, adaptive_stability_diagram
+
+    points = adaptive_points(adaptive_result)
+    assert len(points) < 4 * 15  # the refinement left lattice points out
+    roles = {p["role"] for p in points}
+    assert "coarse" in roles and len(roles) >= 2
+    assert roles <= {"coarse", "refine", "hint", "flicker"}
+    # Whether the flicker seeds run depends on the refinement rules: mark one point by hand so
+    # that every marker is drawn.
+    points[-1] = dict(points[-1], role="flicker")
+    edges = {p: band_edges(adaptive_result, "frequency", period=p) for p in (2, 3)}
+    fig = adaptive_stability_diagram(points, adaptive_result.grid, edges=edges, title="synthetic")
+    ax = fig.axes[0]
+    by_label = {c.get_label(): c for c in ax.collections}
+    assert len(by_label["lattice point, not run"].get_offsets()) == 4 * 15 - len(points)
+    markers = sum(len(c.get_offsets()) for label, c in by_label.items()
+                  if label.startswith("run: "))
+    assert markers == len(points)  # one role marker per point run
+    labels = ax.get_legend().get_texts()
+    assert {"period-3 lower edge $\\pm$ error", "period-2 upper edge $\\pm$ error"} <= {
+        t.get_text() for t in labels}
+    path = rd.save_figure(fig, tmp_path / "fig3_adaptive.png")
+    assert _rgb(path).shape == (750, 1350, 3)
+    with pytest.raises(ValueError, match="role"):
+        adaptive_stability_diagram([dict(points[0], role="guess")], adaptive_result.grid)
+
+
+def test_adaptive_threshold_panels_draw_edges_errors_and_runs(adaptive_result, tmp_path):
+    from taichi_grains.adaptive import band_edges
+    from taichi_grains.render.diagram import adaptive_points, adaptive_threshold_panels
+
+    edges = band_edges(adaptive_result, "frequency", period=3)
+    points = adaptive_points(adaptive_result)
+    entries = list(edges.values())
+    series = {"label": "wet", "x": ADAPTIVE_FREQS,
+              "runs": [[(p["gamma"], p["class"]) for p in points if p["frequency"] == f]
+                       for f in edges],
+              **{k: [e[k] for e in entries] for k in ("lower_error", "upper_error")},
+              "lower": [e["lower_edge"] for e in entries],
+              "upper": [e["upper_edge"] for e in entries]}
+    assert math.isnan(series["lower"][0]) and np.isfinite(series["lower"][1:]).all()
+    panels = [{"title": "(a)", "xlabel": "f [Hz]", "series": [series]},
+              {"title": "(b)", "xlabel": "f [Hz]", "series": [dict(series, label="dry")]}]
+    fig = adaptive_threshold_panels(panels, ylim=(5.0, 40.0))
+    assert len(fig.legends) == 1 and all(ax.get_legend() is None for ax in fig.axes)
+    legend = {t.get_text() for t in fig.legends[0].get_texts()}
+    assert {"wet: lower edge", "dry: upper edge", "wet: no period 3"} <= legend
+    path = rd.save_figure(fig, tmp_path / "fig4_adaptive.png")
+    assert _rgb(path).shape == (1125, 1350, 3)
+    bad = [{"title": "(a)", "xlabel": "f", "series": [dict(series, runs=[])]}]
+    with pytest.raises(ValueError, match="one entry per x value"):
+        adaptive_threshold_panels(bad)

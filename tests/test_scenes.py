@@ -43,6 +43,35 @@ def run_scene(name: str, out_dir, *extra: str) -> subprocess.CompletedProcess:
     return proc
 
 
+def run_sweep_scene(name: str, out_dir, *extra: str) -> subprocess.CompletedProcess:
+    """``run_scene`` for Figs. 3 and 4, whose output option is ``--out`` (and which print no
+    ``finished in``): ``--quick``, headless, exit 0, within ``QUICK_LIMIT_S``."""
+    cmd = [sys.executable, os.path.join(SCENES, name), "--quick", "--out", str(out_dir), *extra]
+    t0 = time.perf_counter()
+    proc = subprocess.run(cmd, check=False, cwd=ROOT, env=dict(os.environ, MPLBACKEND="Agg"),
+                          capture_output=True, text=True, timeout=120)
+    wall = time.perf_counter() - t0
+    assert proc.returncode == 0, (f"{name} failed (rc {proc.returncode}):\n{proc.stdout[-3000:]}"
+                                  f"\n{proc.stderr[-3000:]}")
+    assert "wrote" in proc.stdout, proc.stdout
+    assert wall < QUICK_LIMIT_S, f"{name} --quick took {wall:.1f} s (limit {QUICK_LIMIT_S} s)"
+    return proc
+
+
+ADAPTIVE_ROLES = {"coarse", "refine", "hint", "flicker"}
+
+
+def assert_adaptive_table(stem):
+    """The table at ``stem`` is a finished adaptive sweep's, every row with its role."""
+    from taichi_grains.adaptive import AdaptiveResult
+
+    result = AdaptiveResult.load(stem)
+    assert result.rows and result.complete
+    assert all(r["adaptive_role"] in ADAPTIVE_ROLES for r in result.rows)
+    assert all(r["status"] == 0 for r in result.rows)
+    return result
+
+
 def assert_png(path):
     assert os.path.isfile(path), f"{path} missing"
     assert os.path.getsize(path) > 1000, f"{path} is (nearly) empty"
@@ -139,3 +168,45 @@ def test_kink_scan_quick(tmp_path):
     text = (tmp_path / "kink_scan.md").read_text()
     assert "stated: periods" in text and "closure: periods" in text
     assert text.count("\n| 2") + text.count("\n| 3") == 2  # the two quick Gamma rows
+
+
+def test_fig3_quick_adaptive(tmp_path):
+    from taichi_grains.adaptive import grid_runs
+
+    proc = run_sweep_scene("fig3_stability_diagram.py", tmp_path, "--adaptive")
+    assert_png(tmp_path / "fig3_stability_quick.png")  # the figure keeps its name
+    result = assert_adaptive_table(tmp_path / "fig3_stability_adaptive_quick")
+    assert result.line_keys == ["frequency"] and len(result.grid["gamma"]) == 15  # 5 ... 40
+    assert result.n_runs < grid_runs(result)
+    assert not (tmp_path / "fig3_stability_quick.csv").exists()  # no full-grid table
+    assert "period 3 edges per f" in proc.stdout
+
+
+def test_fig4_quick_adaptive(tmp_path):
+    import taichi_grains as tg
+
+    run_sweep_scene("fig4_parameter_study.py", tmp_path, "--adaptive")
+    assert_png(tmp_path / "fig4_parameter_study_quick.png")
+    laws = {}
+    for law in ("dry", "wet"):  # panel (a): one sweep per law, lines = frequencies
+        result = assert_adaptive_table(tmp_path / f"fig4_a_{law}_adaptive_quick")
+        assert result.line_keys == ["frequency"]
+        laws[law] = type(result.base_config.restitution)
+    assert laws == {"dry": tg.DryRestitution, "wet": tg.WetRestitution}
+    for panel, key in (("b", "n_particles"), ("c", "restitution"), ("d", "restitution")):
+        assert assert_adaptive_table(tmp_path / f"fig4_{panel}_adaptive_quick").line_keys == [key]
+    assert not list(tmp_path.glob("fig4_?_quick.csv"))  # no full-grid table
+
+
+def test_paper_runs_figs_3_and_4_adaptive_unless_full_grid(tmp_path):
+    args = ("--quick", "--only", "fig3", "--out-dir", str(tmp_path))
+    run_script("paper.py", *args)
+    assert "fig3_stability_diagram.py --quick" in (tmp_path / "paper_timing.md").read_text()
+    assert "--adaptive" in (tmp_path / "paper_timing.md").read_text()
+    assert (tmp_path / "fig3_stability_adaptive_quick.csv").is_file()
+    assert "finished before" in run_script("paper.py", *args).stdout
+    # The other mode is not "finished before": it runs the full grid into its own table.
+    proc = run_script("paper.py", *args, "--full-grid")
+    assert "finished before" not in proc.stdout
+    assert (tmp_path / "fig3_stability_quick.csv").is_file()
+    assert "--adaptive" not in (tmp_path / "paper_timing.md").read_text()
