@@ -20,27 +20,35 @@ treats every combination of the other keys (``frequency=[30.0, 50.0]``, ...) as 
    new brackets; steps 2-3 repeat until nothing is left to run.
 
 ``strategy="continuation"`` (the default) changes steps 1-2: the coarse grid is only the two
-range ends and the middle; brackets stop at ``2 * tolerance / resolution + 1`` lattice steps
-(tolerance: one ``resolution`` by default), and ``band_edges`` reports the bracket's middle
-lattice point (``lower_edge``/``upper_edge``), within ``lower_error``/``upper_error`` <=
+range ends and the middle (``coarse_step=None``: ceil(K / 2) lattice steps); a bracket of
+neighbouring finished points of different classes is bisected only while it is wider than
+``2 * w + 1`` lattice steps (w = tolerance / resolution; tolerance: one ``resolution`` by
+default, so brackets of up to 3 steps are final), and ``band_edges`` reports the bracket's
+middle lattice point (``lower_edge``/``upper_edge``), within ``lower_error``/``upper_error`` <=
 tolerance of the lattice's edge as long as the class changes once inside the bracket; and every
-band of a non-background class on a neighbouring line (one value away in one line key) is
-looked for: shifted as it moved from the line beyond (shifts up to half a coarse interval),
-interpolated when both sides have it, and every unrun lattice point of the prediction is run
-(role ``"hint"``) unless a finished point within the tolerance already has that class.
+band of a non-background class on a neighbouring line (one value away in one line key: the next
+value up or down for a numeric key, whatever the order of its list; the next list position for
+any other key) is looked for: shifted as it moved from the line beyond (shifts up to half a
+coarse interval), interpolated when both sides have it, and every unrun lattice point of the
+prediction is run (role ``"hint"``) unless a finished point within the tolerance already has
+that class.
 Replayed on the full-grid Fig. 3 tables (``benchmarks/adaptive_vs_grid.py``, no flicker
 seeds): stated model 38 / 105 runs (0.36), closure 39 / 105 (0.37), all 14 / 14 period-2/3
 edges within one grid step each; the issue's 1/3 (35 runs) is NOT met. Known gap: a narrow band
 missed by every coarse point and moving by 1-2 lattice steps per line is lost. Only flicker
 rule (a) applies to continuation.
 ``strategy="staggered"`` is continuation with the upper range end left out of the coarse grid
-on the lines of odd parity (sum of positions along the neighbour axes), run later only where
-a neighbour's upper end has another class than the line's highest finished point or no
-neighbour has run it, and with a band on both sides of a line interpolated only (not also
-extrapolated). Replayed: stated 35 / 105 (0.33), closure 37 / 105 (0.35), 14 / 14 each, so
-it is NOT the default: the rule that keeps a middle band's upper edge bracketed costs the
-closure table 2 runs; without it (34 / 35 runs) a band through the middle point of a line
-without the upper end was reported as reaching the range end. ``neighbour_keys=`` names the
+on the lines of odd parity (sum of their value ranks along the neighbour axes), run later
+(role ``"end"``) where the line's highest finished point is not of the background class (a
+band reaches it, so its upper edge needs a point above), where a neighbour's upper end has
+another class than the line's highest finished point, or where no neighbour has run it; and
+with a band on both sides of a line interpolated only (not also extrapolated). Where the upper
+end is left out, the stretch above the highest finished point is taken to be background; a
+band reaching it would be reported by ``band_edges`` as an open bracket up to the range end
+(its middle, with the error to either end). Replayed: stated 35 / 105 (0.33), closure 37 / 105
+(0.35), 14 / 14 each, so it is NOT the default: the rule that keeps a middle band's upper edge
+bracketed costs the closure table 2 runs; without it (34 / 35 runs) a band through the middle
+point of a line without the upper end was reported as reaching the range end. ``neighbour_keys=`` names the
 line keys whose neighbours the hints follow (default: all). ``strategy="bisect"`` is the algorithm above, unchanged.
 
 The class of a run is its ``period`` (``classify_period``), 0 where the run failed (status != 0);
@@ -65,10 +73,13 @@ runs the refinement asked for: ``tg.SweepResult.load`` reads it, ``SweepResult.s
 work by point index. The adaptive options are stored in the table's options (``"adaptive"``), so
 ``tg.sweep`` refuses to resume into an adaptive table and ``adaptive_sweep`` into a full-grid one.
 Rows carry two extra columns: ``adaptive_round`` (the round that ran the point) and
-``adaptive_role`` (``"coarse"``, ``"refine"`` or ``"flicker"``).
+``adaptive_role``: ``"coarse"`` (step 1), ``"refine"`` (a bisection midpoint), ``"hint"`` (a
+neighbouring line's band looked for), ``"end"`` (the deferred upper range end of a staggered
+line) or ``"flicker"`` (an extra seed).
 
 ``band_edges(result, "frequency", period=3)`` gives, per line, the lowest and highest ``along``
-value whose majority class is ``period``, the brackets around them and the runs the line used.
+value whose majority class is ``period``, the brackets around them, the reported edges with
+their errors and the runs the line used.
 
 This module imports no Taichi (the default runner, ``sweep.run_batch``, imports it when it runs).
 """
@@ -106,9 +117,11 @@ from .sweep import (
 __all__ = ["ADAPTIVE_VERSION", "DEFAULT_COARSE_FACTOR", "AdaptiveResult", "adaptive_sweep",
            "band_edges", "grid_runs"]
 
-ADAPTIVE_VERSION = 2
+ADAPTIVE_VERSION = 3
 """Version of the refinement rules, stored with the table: a change of the rules changes the
-points a sweep asks for, so a table of another version is not resumed."""
+points a sweep asks for, so a table of another version is not resumed. 3: neighbouring lines
+by ascending value of a numeric line key (2: by list position); staggered runs the upper end
+under a non-background class, with role "end" (2: "hint")."""
 
 DEFAULT_COARSE_FACTOR = 2
 """Default ``coarse_step`` in units of ``resolution``: every band at least two lattice points wide
@@ -148,6 +161,8 @@ class _Plan:
     slack: int = 0            # edge tolerance in lattice steps (w)
     line_shape: tuple = ()    # values per line key (the lines are their product, last fastest)
     neighbour_axes: tuple | None = None  # line-key axes the hints follow (None: all)
+    line_orders: tuple | None = None  # per line key: list positions by ascending value (None:
+    #                                   list order for every key)
 
     @property
     def n_k(self) -> int:
@@ -180,21 +195,35 @@ class _Plan:
             return tuple(range(len(self.line_shape)))
         return self.neighbour_axes
 
+    def _order(self, axis: int) -> tuple:
+        """List positions of line key ``axis`` by rank (ascending value for a numeric key)."""
+        if self.line_orders is None:
+            return tuple(range(self.line_shape[axis]))
+        return self.line_orders[axis]
+
+    def ranks(self, line: int) -> tuple:
+        """Rank of ``line``'s value along every line key (its list position for a key that is
+        not numeric)."""
+        position = _unravel(line, self.line_shape)
+        return tuple(self._order(a).index(p) for a, p in enumerate(position))
+
     def coarse(self, line: int | None = None) -> list[int]:
         """The coarse lattice points (of ``line``: staggered drops the upper range end on the
-        lines of odd parity, the sum of their positions along the neighbour axes)."""
+        lines of odd parity, the sum of their ranks along the neighbour axes)."""
         last = self.n_k - 1
         ks = list(range(0, last + 1, self.step))
         if ks[-1] != last:
             ks.append(last)
         if (self.strategy == "staggered" and line is not None and self.axes and len(ks) > 2
-                and sum(_unravel(line, self.line_shape)[a] for a in self.axes) % 2):
+                and sum(self.ranks(line)[a] for a in self.axes) % 2):
             ks.pop()
         return ks
 
     def neighbours(self, line: int) -> list[tuple[int, int | None]]:
         """``(neighbour, next one beyond it)`` for every line one value away in one line key
-        (the others equal): the lines along which edges are continued. None: no line beyond."""
+        (the others equal): the lines along which edges are continued. None: no line beyond.
+        "One value away" is by ascending value for a numeric line key (whatever the order of
+        its list) and by list position for any other key."""
         if not self.line_shape:
             return []
         position = list(_unravel(line, self.line_shape))
@@ -202,12 +231,14 @@ class _Plan:
         for axis, size in enumerate(self.line_shape):
             if axis not in self.axes:
                 continue
+            order = self._order(axis)
+            rank = order.index(position[axis])
             for d in (-1, 1):
-                near, far = position[axis] + d, position[axis] + 2 * d
+                near, far = rank + d, rank + 2 * d
                 if not 0 <= near < size:
                     continue
-                out.append((_ravel(position, axis, near, self.line_shape),
-                            _ravel(position, axis, far, self.line_shape)
+                out.append((_ravel(position, axis, order[near], self.line_shape),
+                            _ravel(position, axis, order[far], self.line_shape)
                             if 0 <= far < size else None))
         return out
 
@@ -285,18 +316,22 @@ def _flicker_runs(plan: _Plan, state, cls, mids) -> list[tuple]:
 
 
 def _line_decision(plan: _Plan, state: Mapping[int, Mapping[int, int]],
-                   hints: Sequence[int] = ()) -> list[tuple]:
+                   hints: Sequence[int] = (), ends: Sequence[int] = ()) -> list[tuple]:
     """Next runs of one line: ``[(k, seed position, role), ...]``.
 
     ``state`` maps lattice point k -> {seed position: class} of its finished runs (every point in
-    it has all primary seeds); ``hints`` are the points the neighbouring lines ask for.
+    it has all primary seeds); ``hints`` are the points the neighbouring lines ask for, ``ends``
+    the deferred upper range end of a staggered line (role ``"end"``, also when a hint asks for
+    it too).
     """
     cls = _classes_of(state)
     mids = _splits(plan, cls)
     n_primary = len(plan.seeds)
+    ends = set(ends) - mids - set(cls)
     new = [(m, s, "refine") for m in sorted(mids) for s in range(n_primary)]
-    new += [(k, s, "hint") for k in sorted(set(hints) - mids - set(cls))
+    new += [(k, s, "hint") for k in sorted(set(hints) - mids - ends - set(cls))
             for s in range(n_primary)]
+    new += [(k, s, "end") for k in sorted(ends) for s in range(n_primary)]
     return new + _flicker_runs(plan, state, cls, mids)
 
 
@@ -389,8 +424,9 @@ def _max_shift(plan: _Plan) -> int:
 
 
 def _opposite(plan: _Plan, line: int, a: int, b: int) -> bool:
-    """True when lines ``a`` and ``b`` lie on opposite sides of ``line`` along one key."""
-    pa, pb, p = (_unravel(x, plan.line_shape) for x in (a, b, line))
+    """True when lines ``a`` and ``b`` lie on opposite sides of ``line`` along one key (one
+    rank below and one above)."""
+    pa, pb, p = (plan.ranks(x) for x in (a, b, line))
     diff = [i for i in range(len(p)) if pa[i] != p[i] or pb[i] != p[i]]
     return len(diff) == 1 and pa[diff[0]] + pb[diff[0]] == 2 * p[diff[0]]
 
@@ -423,21 +459,26 @@ def _round_decision(plan: _Plan, states: Sequence[Mapping]) -> list[list[tuple]]
     bands = [_bands(cls) for cls in classes]
     background = _background(classes)
     return [_line_decision(plan, states[line],
-                           _hints(plan, line, classes[line], bands, background)
-                           | _top_end(plan, line, classes))
+                           _hints(plan, line, classes[line], bands, background),
+                           _top_end(plan, line, classes, background))
             for line in range(plan.n_lines)]
 
 
-def _top_end(plan: _Plan, line: int, classes: Sequence[Mapping[int, int]]) -> set[int]:
-    """The upper range end of a staggered line without it, when its neighbours do not vouch
-    for it: the line's highest finished class differs from the upper-end class of a
-    neighbour, or no neighbour has finished its upper end. (Without a point above, the
-    highest finished point's class is taken to reach the range end.)"""
+def _top_end(plan: _Plan, line: int, classes: Sequence[Mapping[int, int]],
+             background: int | None = None) -> set[int]:
+    """The upper range end of a staggered line without it, unless it is vouched for: it is
+    run when the line's highest finished class is not the background class (a band reaches
+    the highest finished point: its upper edge needs a point above to be bracketed), differs
+    from the upper-end class of a neighbour, or no neighbour has finished its upper end. Left
+    out, the stretch above the highest finished point is taken to be background; ``band_edges``
+    reports an unrun stretch up to the range end as an open bracket."""
     last = plan.n_k - 1
     cls = classes[line]
     if plan.strategy != "staggered" or last in cls or not cls:
         return set()
     top = cls[max(cls)]
+    if top != background:
+        return {last}
     ends = [classes[n][last] for n, _ in plan.neighbours(line) if last in classes[n]]
     return {last} if not ends or any(c != top for c in ends) else set()
 
@@ -585,9 +626,14 @@ def _check_arguments(base, along, lo, hi, coarse_step, resolution, seeds, flicke
     grid["seed"] = list(seeds + flicker_seeds)
     n_lines = math.prod(len(v) for v in lines.values()) if lines else 1
     shape = tuple(len(v) for v in lines.values())
+    if strategy == "bisect" and neighbour_keys is not None:
+        raise _fail("neighbour_keys", neighbour_keys, "it has no effect with strategy='bisect'"
+                    " (every line is bisected on its own, no band is continued from its"
+                    " neighbours)", "leave neighbour_keys=None, or use strategy='continuation'"
+                    " or 'staggered'")
     axes = _neighbour_axes(neighbour_keys, list(lines))
     plan = _Plan(along, lattice, m, seeds, flicker_seeds, classes, n_lines, strategy, slack,
-                 shape, axes)
+                 shape, axes, _line_orders(lines))
     adaptive = {"version": ADAPTIVE_VERSION, "strategy": strategy, "along": along, "lo": lo,
                 "hi": hi, "resolution": resolution, "coarse_step": coarse_step,
                 "tolerance": slack * resolution, "seeds": list(seeds),
@@ -661,7 +707,20 @@ def _plan_from_options(grid: Mapping, adaptive: Mapping) -> _Plan:
                  math.prod(len(grid[k]) for k in lines) if lines else 1,
                  adaptive.get("strategy", "bisect"), slack,
                  tuple(len(grid[k]) for k in lines),
-                 None if neighbours is None else tuple(lines.index(k) for k in neighbours))
+                 None if neighbours is None else tuple(lines.index(k) for k in neighbours),
+                 _line_orders({k: grid[k] for k in lines}))
+
+
+def _line_orders(lines: Mapping) -> tuple:
+    """Per line key, its list positions by ascending value when every value is a finite
+    number (not a bool), else in list order: the order in which lines are neighbours."""
+    out = []
+    for values in lines.values():
+        numeric = all(isinstance(v, (int, float)) and not isinstance(v, bool)
+                      and math.isfinite(v) for v in values)
+        positions = range(len(values))
+        out.append(tuple(sorted(positions, key=lambda i: values[i]) if numeric else positions))
+    return tuple(out)
 
 
 # ----------------------------------------------------------------------------- results
@@ -771,11 +830,17 @@ def band_edges(result: AdaptiveResult, line_key: str | None = None, period: int 
 
     Returns
     -------
-    ``{line value: {"lower", "upper": lowest / highest along value of class ``period`` (NaN if
-    none), "bands": [(low, high), ...] the separate runs of that class along the line,
-    "lower_below": the finished point below ``lower`` (NaN at the range end, or none),
-    "upper_above": the one above ``upper``, "resolution": lattice step (the bracket width where
-    the neighbour is finished), "runs": runs of the line, "points": finished points}}``.
+    ``{line value: {"lower", "upper": lowest / highest finished along value of class ``period``
+    (NaN if none), "bands": [(low, high), ...] the separate runs of that class along the line,
+    "lower_below": the finished point below ``lower`` (NaN if none: at the range end, or the
+    stretch below is unrun), "upper_above": the one above ``upper``, "lower_edge",
+    "upper_edge": the reported edges, the middle lattice point of the bracket (lower_below,
+    lower] / [upper, upper_above) (NaN if no band), "lower_error", "upper_error": how far
+    (along units) the lattice's edge can be from them, half the bracket's lattice points
+    (0 where the band's outermost point is finished next to a point of another class or is
+    the range end; without a finished point beyond, the bracket is open up to the range end
+    and counts the unrun lattice points up to it), provided the class changes once inside,
+    "resolution": lattice step, "runs": runs of the line, "points": finished points}}``.
     """
     if not isinstance(result, AdaptiveResult):
         raise ConfigError(f"band_edges(result={type(result).__name__}) is invalid: give the"
@@ -831,8 +896,8 @@ def band_edges(result: AdaptiveResult, line_key: str | None = None, period: int 
             last = xs.index(bands[-1][1])
             below = xs[first - 1] if first > 0 else None
             above = xs[last + 1] if last + 1 < len(xs) else None
-            lower, lower_error = _edge_estimate(lattice, bands[0][0], below)
-            upper, upper_error = _edge_estimate(lattice, bands[-1][1], above)
+            lower, lower_error = _edge_estimate(lattice, bands[0][0], below, -1)
+            upper, upper_error = _edge_estimate(lattice, bands[-1][1], above, 1)
             entry.update(lower=bands[0][0], upper=bands[-1][1],
                          lower_below=math.nan if below is None else below,
                          upper_above=math.nan if above is None else above,
@@ -843,20 +908,25 @@ def band_edges(result: AdaptiveResult, line_key: str | None = None, period: int 
     return out
 
 
-def _edge_estimate(lattice: Sequence, inside, outside) -> tuple[float, int]:
+def _edge_estimate(lattice: Sequence, inside, outside, toward: int) -> tuple[float, int]:
     """The lattice point in the middle of a bracket, and how far the edge can be from it.
 
     ``inside`` is the outermost finished point of the band's class, ``outside`` the next
-    finished point beyond it (None at the range end: the edge is ``inside``, exactly). The
-    edge, the outermost lattice point of the class, is one of the n = |outside - inside|
+    finished point beyond it in direction ``toward`` (+1: up, -1: down), None if there is none.
+    The edge, the outermost lattice point of the class, is one of the n = |outside - inside|
     lattice points from ``inside`` towards ``outside`` (``outside`` itself excluded) provided
     the class does not come back in between; the middle one (towards ``inside`` for even n) is
-    at most n // 2 lattice steps from any of them. Returns ``(value, n // 2)``.
+    at most n // 2 lattice steps from any of them. Returns ``(value, n // 2)``. Without a
+    finished point beyond, the bracket is open up to the range end: the edge is one of the
+    lattice points from ``inside`` to the range end (the end included, as if ``outside`` were
+    one step past it), so ``inside`` is exact (error 0) only when it is the range end itself
+    (a staggered line whose upper end never ran has an open upper bracket).
     """
     k_in = _lattice_index(lattice, inside)
     if outside is None:
-        return lattice[k_in], 0
-    k_out = _lattice_index(lattice, outside)
+        k_out = len(lattice) if toward > 0 else -1
+    else:
+        k_out = _lattice_index(lattice, outside)
     n = abs(k_out - k_in)
     toward = 1 if k_out > k_in else -1
     return lattice[k_in + toward * ((n - 1) // 2)], n // 2
@@ -892,9 +962,11 @@ def adaptive_sweep(base_config: SimulationConfig, out: str | os.PathLike, *,
     lo, hi : float
         Range of ``along``; ``hi - lo`` must be a whole number of ``resolution`` steps.
     coarse_step : float or None
-        Step of the first, coarse grid, a whole multiple of ``resolution``; None:
-        ``DEFAULT_COARSE_FACTOR * resolution``. A band narrower than the coarse step can fall
-        between two coarse points of the same class and go unseen.
+        Step of the first, coarse grid, a whole multiple of ``resolution``; None: per strategy,
+        ceil(K / 2) * resolution for continuation and staggered (the range ends and the middle;
+        K = (hi - lo) / resolution) and ``DEFAULT_COARSE_FACTOR * resolution`` for bisect. A
+        band narrower than the coarse step can fall between two coarse points of the same
+        class and go unseen (continuation looks for it where the neighbouring lines have it).
     resolution : float
         The lattice step: the refinement stops when neighbours of different classes are this far
         apart; every point is ``lo + k * resolution``.
@@ -907,9 +979,10 @@ def adaptive_sweep(base_config: SimulationConfig, out: str | os.PathLike, *,
         (2, 3): only those are told apart, every other outcome is one class (-1).
     strategy : str
         "continuation" (default): coarse grid of the range ends and middle (coarse_step None),
-        brackets of <= 2 * tolerance / resolution + 1 steps final, neighbouring lines' bands
-        probed ("hint" runs). "staggered": the same with the upper end dropped from the coarse
-        grid of every other line (run later where the neighbours do not vouch for its class);
+        a bracket is bisected while wider than 2 * tolerance / resolution + 1 lattice steps,
+        neighbouring lines' bands probed ("hint" runs). "staggered": the same with the upper
+        end dropped from the coarse grid of every other line (run later, role "end", under a
+        band or where the neighbours do not vouch for its class);
         replayed on Fig. 3: 35 / 37 runs of 105 (stated / closure) vs 38 / 39, 14 / 14 edges.
         "bisect": per-line bisection to one step on a ``DEFAULT_COARSE_FACTOR`` coarse grid.
         Failure mode of the continued strategies: a narrow band missed by every coarse point
@@ -922,16 +995,20 @@ def adaptive_sweep(base_config: SimulationConfig, out: str | os.PathLike, *,
     neighbour_keys : str, sequence of str or None
         The line keys along which bands are continued from line to line (hints, and the
         staggered parity); None (default): all line keys; () none (each line alone). A name
-        that is not a line key, a repeat or a non-string is a ConfigError. Stored in the table
-        only when given.
+        that is not a line key, a repeat or a non-string is a ConfigError, and so is any
+        value but None with strategy="bisect" (it has no effect there). Neighbours along a
+        numeric key are the next values up and down (its list need not be sorted); along any
+        other key (laws, text, None) the next list positions. Stored in the table only when
+        given.
     batch_size, progress, executor, transient, criterion, height_stride, n_compartments
         As for ``tg.sweep``. A progress callable gets ``(done, total, elapsed_s, eta_s)`` with
         ``total`` = the runs known so far (it grows with every round).
     runner : callable or None
         ``runner(configs, transient=, criterion=, height_stride=, n_compartments=)`` returning
         one ``{"row": {...}, "series": {...}}`` per config, as ``sweep.run_batch`` (the
-        default) does; ``row`` needs at least ``status`` and ``period``. With an executor it is
-        submitted with the configs as dicts. Tests and replays inject a fake one.
+        default) does; ``row`` needs at least ``status`` and ``period`` (integers; a record
+        without them is a ConfigError naming this contract). With an executor it is submitted
+        with the configs as dicts. Tests and replays inject a fake one.
     **lines
         The other SimulationConfig fields, each a 1-D list of values (every combination is one
         line), e.g. ``frequency=[30.0, 50.0, 70.0]``.
@@ -1046,6 +1123,8 @@ def _run_locked(stem, meta, digest, grid, plan, configs, batch_size, progress, e
                     raise ConfigError(f"adaptive_sweep: the runner returned {len(records)}"
                                       f" records for {len(batch)} configs; it must return one"
                                       " per config, in order.")
+                for (i, _), rec in zip(batch, records):
+                    _check_record(i, _point_values(grid, i), rec)
                 for (i, role), rec in zip(batch, records):
                     _write_series(stem, i, configs[i], rec.get("series", {}))
                     row = {"index": i}
@@ -1060,6 +1139,33 @@ def _run_locked(stem, meta, digest, grid, plan, configs, batch_size, progress, e
             run_batches(batches, lambda batch: [configs[i] for i, _ in batch], runner,
                         task_options, executor, finish)
     return AdaptiveResult.load(stem)
+
+
+RUNNER_CONTRACT = ("runner(configs, transient=, criterion=, height_stride=, n_compartments=)"
+                   " must return one {'row': {'status': int (0: ok), 'period': int, ...},"
+                   " 'series': {name: array}} per config, in order, as sweep.run_batch does")
+
+
+def _check_record(index: int, values: Mapping, record) -> None:
+    """Refuse a runner record without the row columns the refinement reads."""
+    row = record.get("row") if isinstance(record, Mapping) else None
+    if not isinstance(row, Mapping):
+        what = ("no 'row' mapping" if not isinstance(record, Mapping) or "row" not in record
+                else f"a 'row' that is a {type(row).__name__}, not a mapping")
+        raise ConfigError(f"adaptive_sweep: the runner's record for point {index}"
+                          f" ({values}) has {what}; the runner"
+                          f" contract: {RUNNER_CONTRACT}.")
+    missing = [k for k in ("status", "period") if k not in row]
+    if missing:
+        raise ConfigError(f"adaptive_sweep: the runner's row for point {index} ({values}) has no"
+                          f" {missing} (it has {sorted(row)}); the runner contract:"
+                          f" {RUNNER_CONTRACT}.")
+    for key in ("status", "period"):
+        value = _python_scalar(row[key])
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(f"adaptive_sweep: the runner's row for point {index} has"
+                              f" {key}={row[key]!r}, not an integer; the runner contract:"
+                              f" {RUNNER_CONTRACT}.")
 
 
 def grid_runs(result: AdaptiveResult) -> int:

@@ -20,7 +20,11 @@ Output, for ``out = "renders/fig3"`` (a suffix such as ``.npz`` or ``.csv`` is d
 
 * ``renders/fig3.npz``: the results table (one row per finished point), the base config, the
   grid and the analysis options as JSON (``meta_json``), and their hash;
-* ``renders/fig3.csv``: the same table, with the base config, grid and hash in ``#`` header lines;
+* ``renders/fig3.csv``: the same table, with the format version and hash (line 1), the base
+  config, grid, options, engine revision and column types (``CSV_TYPES``) in ``# key: JSON``
+  header lines. ``SweepResult.load`` reads a table kept as its ``.csv`` alone with the same
+  rows (values and types) as the ``.npz``; a CSV without the types line (older) infers them;
+  a damaged header line is a ``ConfigError`` naming the file, the line and the fix;
 * ``renders/fig3.points/<index>.npz``: the per-point series (written once, before the row), with
   the point's config as JSON (``SweepResult.series`` checks it against the table);
 * ``renders/fig3.lock``: the inter-process lock (``filelock``) held while a sweep runs. A second
@@ -33,7 +37,9 @@ what was expected. All JSON (``rows_json``, ``meta_json``, the CSV header) is st
 floats are stored as ``null`` and read back as NaN in the rows.
 
 Both tables are rewritten atomically after every finished batch. Restarting with the same ``out``
-skips finished points and never recomputes or drops them; restarting with a different base
+skips finished points and never recomputes or drops them (also when only the ``.csv`` is there:
+its rows are resumed and the ``.npz`` is written again; an empty table never overwrites a CSV
+that holds rows); restarting with a different base
 config, grid or analysis option raises ``ConfigError`` naming what changed. On start the sweep
 removes temporary files (``.tmp-*``) left by a killed write: all of them in its ``.points``
 folder (it holds the lock), and ``.tmp-*.npz`` / ``.tmp-*.csv`` next to the stem only when
@@ -56,6 +62,7 @@ import io
 import json
 import math
 import os
+import re
 import time as _time
 import zipfile
 import zlib
@@ -492,7 +499,8 @@ def _read_table(stem: str) -> tuple[dict, list]:
 
 
 def _csv_cell(text: str):
-    """A CSV cell as written by ``_write_tables``: int, float (repr, ``nan``), bool, or text."""
+    """A CSV cell of a table without a ``# types:`` line (written before it existed): int,
+    float (repr, ``nan``), bool, or text."""
     if text in ("True", "False"):
         return text == "True"
     for kind in (int, float):
@@ -503,20 +511,64 @@ def _csv_cell(text: str):
     return text
 
 
+def _typed_cell(text: str, kind: str):
+    """A CSV cell of a column of type ``kind`` (``CSV_TYPES``); ValueError if it is not one."""
+    if kind == "str":
+        return text
+    if kind == "float":
+        return float(text)
+    if kind == "int":
+        return int(text)
+    if kind == "bool":
+        if text not in ("True", "False"):
+            raise ValueError(f"{text!r} is not True or False")
+        return text == "True"
+    value = json.loads(text)
+    if value is None:
+        return math.nan  # strict JSON: a non-finite float
+    if isinstance(value, (list, dict)):
+        raise ValueError(f"{text!r} is not a single value")
+    return value
+
+
+_CSV_FIX = ("restore the file (e.g. git checkout, or rewrite it from its .npz with"
+            " SweepResult.load and sweep._write_tables) or rerun the sweep into a new out path")
+
+
 def _read_csv_table(path: str) -> tuple[dict, list]:
     """``(meta, rows)`` from a table's ``.csv`` alone (its ``#`` header holds the base config,
-    grid and options), for a table kept without its ``.npz``. A text column whose every value
-    looks like a number comes back as numbers (the ``.npz`` keeps the types)."""
+    grid, options, engine revision and column types), for a table kept without its ``.npz``.
+    Cells are read by the column types of the ``# types:`` line, so the rows equal the
+    ``.npz``'s; a CSV without that line (written before it existed) infers them: a text column
+    whose every value looks like a number comes back as numbers."""
     meta, body = {}, []
     with open(path, encoding="utf-8") as handle:
         first = handle.readline()
         if not first.startswith(f"# taichi_grains sweep, kind {SWEEP_KIND}"):
             raise ConfigError(f"{path} is not a sweep table's CSV (first line {first[:60]!r});"
                               f" expected {_EXPECTED} or its .csv.")
-        for line in handle:
-            if line.startswith("# ") and ": " in line and not body:
-                key, _, value = line[2:].partition(": ")
-                meta[key] = json.loads(value)
+        found = re.search(r", format (\d+)(,|$)", first.rstrip("\n"))
+        if found is None:
+            raise ConfigError(f"{path}, line 1: no format version in {first.strip()[:100]!r}"
+                              f" (expected '..., format {FORMAT_VERSION}, hash ...'); the file"
+                              f" is damaged: {_CSV_FIX}.")
+        version = int(found.group(1))
+        if version not in READABLE_VERSIONS:
+            raise ConfigError(f"{path}: sweep CSV format {version} is not supported (this"
+                              f" library reads {list(READABLE_VERSIONS)}); read it with the"
+                              " taichi_grains version that wrote it, or rerun the sweep.")
+        for number, line in enumerate(handle, start=2):
+            if not body and line.startswith("#"):
+                key, sep, value = line[2:].partition(": ")
+                try:
+                    if not line.startswith("# ") or not sep or not key:
+                        raise ValueError("it is not '# key: JSON'")
+                    meta[key] = json.loads(value)
+                except ValueError as err:
+                    raise ConfigError(f"{path}, line {number}: the header line"
+                                      f" {line.strip()[:80]!r} cannot be read ({err}); a"
+                                      f" header line is '# key: JSON'. The file is damaged:"
+                                      f" {_CSV_FIX}.") from None
             else:
                 body.append(line)
     missing = {"base_config", "grid", "options"} - set(meta)
@@ -524,12 +576,34 @@ def _read_csv_table(path: str) -> tuple[dict, list]:
         raise ConfigError(f"{path}: the CSV header lacks {sorted(missing)}; expected a table"
                           " written by tg.sweep.")
     reader = csv.DictReader(body)
-    columns: dict[str, list] = {name: [] for name in reader.fieldnames or []}
+    names = list(reader.fieldnames or [])
     raw = list(reader)
-    for name in columns:
-        cells = [_csv_cell(r[name]) for r in raw]
-        if any(isinstance(c, str) for c in cells):  # one text cell: the column is text
-            cells = [r[name] for r in raw]
+    types = meta.pop("types", None)
+    if types is not None:
+        bad = ("it is not a mapping" if not isinstance(types, dict) else
+               f"columns {sorted(set(names) ^ set(types))} are not in both it and the table"
+               if set(types) != set(names) else
+               f"unknown types {sorted({t for t in types.values() if t not in CSV_TYPES})}"
+               if set(types.values()) - set(CSV_TYPES) else None)
+        if bad:
+            raise ConfigError(f"{path}: the '# types:' header line is invalid ({bad}; each"
+                              f" column needs one of {list(CSV_TYPES)}). The file is damaged:"
+                              f" {_CSV_FIX}.")
+    columns: dict[str, list] = {}
+    for name in names:
+        if types is None:
+            cells = [_csv_cell(r[name]) for r in raw]
+            if any(isinstance(c, str) for c in cells):  # one text cell: the column is text
+                cells = [r[name] for r in raw]
+        else:
+            cells = []
+            for row_number, r in enumerate(raw, start=1):
+                try:
+                    cells.append(_typed_cell(r[name], types[name]))
+                except (ValueError, TypeError) as err:
+                    raise ConfigError(f"{path}: row {row_number}, column {name!r}: {r[name]!r}"
+                                      f" is not a {types[name]} as the '# types:' line says"
+                                      f" ({err}). The file is damaged: {_CSV_FIX}.") from None
         columns[name] = cells
     rows = [{name: columns[name][i] for name in columns} for i in range(len(raw))]
     return meta, rows
@@ -587,7 +661,11 @@ def _check_resume(stem: str, meta: dict, old: dict) -> None:
         if meta["options"].get(key) != old["options"].get(key):
             changes.append(f"option {key}: {old['options'].get(key)!r} ->"
                            f" {meta['options'].get(key)!r}")
-    if meta.get("engine_revision") != old.get("engine_revision"):
+    if "engine_revision" not in old:
+        changes.append(f"engine_revision: not recorded (a CSV written before its header kept it)"
+                       f" -> {meta.get('engine_revision')!r}, so the rows may come from another"
+                       " engine")
+    elif meta.get("engine_revision") != old.get("engine_revision"):
         changes.append(f"engine_revision: {old.get('engine_revision')!r} ->"
                        f" {meta.get('engine_revision')!r} (the engine changed)")
     if changes:
@@ -597,8 +675,50 @@ def _check_resume(stem: str, meta: dict, old: dict) -> None:
             " same base config, grid and options to resume the old one.")
 
 
+CSV_TYPES = ("int", "float", "bool", "str", "json")
+"""Column types of the CSV's ``# types:`` header line: int, float (``repr``; ``nan`` for every
+non-finite float, which the ``.npz`` keeps as NaN too), bool (True/False), str (the text as is,
+also when it looks like a number) and json (a column of mixed types, e.g. a grid key with a None
+value, shown as "": every cell is strict JSON)."""
+
+
+def _column_type(values: Sequence) -> str:
+    kinds = {type(_python_scalar(v)) for v in values}
+    for name, kind in (("bool", bool), ("int", int), ("float", float), ("str", str)):
+        if kinds == {kind}:
+            return name
+    return "json"
+
+
+def _csv_text(value, kind: str) -> str:
+    """A cell of a column of type ``kind`` (``CSV_TYPES``): plain Python forms, never a repr of
+    a NumPy scalar."""
+    value = _python_scalar(value)
+    if kind == "json":
+        return _dumps(value)
+    if kind == "float":
+        return repr(float(value)) if math.isfinite(value) else "nan"
+    if kind == "int":
+        return str(int(value))
+    return str(value)
+
+
+def _csv_rows(path: str) -> int:
+    """Data rows of an existing CSV table (0 if it cannot be read)."""
+    try:
+        with open(path, encoding="utf-8") as handle:
+            lines = [line for line in handle if line.strip() and not line.startswith("#")]
+    except OSError:
+        return 0
+    return max(0, len(lines) - 1)
+
+
 def _write_tables(stem: str, meta: dict, digest: str, rows: list) -> None:
     rows = sorted(rows, key=lambda r: r["index"])
+    if not rows and os.path.exists(stem + ".csv") and _csv_rows(stem + ".csv"):
+        raise ConfigError(f"{stem}.csv holds {_csv_rows(stem + '.csv')} finished rows, and"
+                          " writing this sweep's empty table would erase them: resume from it"
+                          " (the same arguments) or use another out path.")
     arrays = {"kind": np.array(SWEEP_KIND),
               "meta_json": np.array(_dumps(meta, sort_keys=True)),
               "rows_json": np.array(_dumps(rows)),
@@ -618,11 +738,15 @@ def _write_tables(stem: str, meta: dict, digest: str, rows: list) -> None:
     text.write(f"# base_config: {_dumps(meta['base_config'], sort_keys=True)}\n")
     text.write(f"# grid: {_dumps(meta['grid'], sort_keys=True)}\n")
     text.write(f"# options: {_dumps(meta['options'], sort_keys=True)}\n")
+    text.write(f"# engine_revision: {_dumps(meta.get('engine_revision'))}\n")
     if rows:
-        writer = csv.DictWriter(text, fieldnames=list(rows[0]), lineterminator="\n")
+        names = list(rows[0])
+        types = {name: _column_type([r.get(name) for r in rows]) for name in names}
+        text.write(f"# types: {_dumps(types)}\n")
+        writer = csv.DictWriter(text, fieldnames=names, lineterminator="\n")
         writer.writeheader()
         for r in rows:
-            writer.writerow({k: (repr(v) if isinstance(v, float) else v) for k, v in r.items()})
+            writer.writerow({k: _csv_text(r[k], types[k]) for k in names if k in r})
     atomic_write(stem + ".csv", lambda h: h.write(text.getvalue().encode()))
 
 
@@ -783,7 +907,9 @@ def _resumed_rows(stem: str, meta: dict, caller: str, check=None) -> tuple[bool,
     table at ``stem`` after checking it (``check(old_meta)`` first, then ``_check_resume``).
     Returns (a table existed, its rows)."""
     _remove_stale_temporaries(stem)
-    if not os.path.exists(stem + ".npz"):
+    # A table kept as its .csv alone (e.g. committed without the .npz) is resumed from the
+    # CSV's rows; the next write recreates the .npz.
+    if not os.path.exists(stem + ".npz") and not os.path.exists(stem + ".csv"):
         return False, []
     try:
         old, rows = _read_table(stem)

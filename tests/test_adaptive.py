@@ -408,6 +408,59 @@ FIG3_LIKE = {30.0: {5.0: 2, 7.5: 2}, 40.0: {5.0: 2},
              90.0: {5.0: 2, 35.0: 3, 37.5: 3, 40.0: 3}}
 
 
+def _class_changes(table, frequency) -> int:
+    """True class changes between neighbouring lattice points of a line (E)."""
+    classes = [table.get(frequency, {}).get(g, 1) for g in GAMMAS]
+    return sum(a != b for a, b in zip(classes, classes[1:]))
+
+
+def _hint_window_points(table, frequency, shift=4) -> set:
+    """Lattice points (k) where a hint can fall on a line: a prediction of class c is built
+    from a neighbouring line's band of c (a run of its finished points of c, so inside the
+    extent [min, max] of that line's true points of c), shifted by at most ``shift`` lattice
+    steps per edge (_max_shift: half the coarse interval of 7 steps, rounded up) or
+    interpolated between two such bands; background class 1 (the table's majority)."""
+    i = FREQS.index(frequency)
+    out = set()
+    for near in FREQS[max(i - 1, 0):i] + FREQS[i + 1:i + 2]:
+        for c in set(table.get(near, {}).values()) - {1}:
+            ks = [k for k, g in enumerate(GAMMAS) if table[near].get(g, 1) == c]
+            out.update(range(max(min(ks) - shift, 0), min(max(ks) + shift, 14) + 1))
+    return out
+
+
+def _assert_within_the_design_bound(result, runner, table, coarse):
+    """Run counts that follow from the rules (not measured ones):
+
+    * coarse: ``coarse`` runs (continuation: k = 0, 7, 14 on each of the 7 lines);
+    * refine: at most 2 per true class change E of the line. With deterministic classes every
+      bracket of two finished points of different classes holds a true change; charge each
+      bisection to the lowest change inside its bracket. The brackets holding a given change
+      are nested (points are only added), the first one spans at most a coarse interval of 7
+      steps, and only brackets wider than 2 * w + 1 = 3 steps are split, each split leaving
+      at most ceil(7 / 2) = 4 steps, then 2: at most 2 splits are charged to each change;
+    * hint / end: every hint lies in a window of ``_hint_window_points`` (a loose bound),
+      every "end" is the upper end of a line without it in the coarse grid;
+    * nothing runs twice.
+    """
+    roles = {}
+    for r in result.rows:
+        roles.setdefault(r["adaptive_role"], []).append(r)
+    assert len(roles.get("coarse", [])) == coarse
+    for f in FREQS:
+        refine = [r for r in roles.get("refine", []) if r["frequency"] == f]
+        assert len(refine) <= 2 * _class_changes(table, f), (f, refine)
+        window = _hint_window_points(table, f)
+        for r in roles.get("hint", []):
+            if r["frequency"] == f:
+                assert GAMMAS.index(r["gamma"]) in window, (f, r["gamma"])
+    assert all(r["gamma"] == 40.0 for r in roles.get("end", []))
+    assert set(roles) <= {"coarse", "refine", "hint", "end"}
+    bound = (coarse + 2 * sum(_class_changes(table, f) for f in FREQS)
+             + sum(len(_hint_window_points(table, f)) for f in FREQS) + len(roles.get("end", [])))
+    assert result.n_runs == len(set(runner.runs)) <= min(bound, grid_runs(result))
+
+
 def test_continuation_finds_one_point_bands_from_the_neighbours(tmp_path):
     result, runner = _continued(tmp_path / "c", _table_truth(FIG3_LIKE))
     _assert_edges_within_one_step(result, FIG3_LIKE)
@@ -415,8 +468,10 @@ def test_continuation_finds_one_point_bands_from_the_neighbours(tmp_path):
     # brackets: the band was run because 50 Hz (12.5) and 70 Hz (22.5) predict it there.
     row = next(r for r in result.rows if (r["frequency"], r["gamma"]) == (60.0, 17.5))
     assert row["adaptive_role"] == "hint" and row["period"] == 3
-    # Measured: 38 of the 105 grid runs (0.36; the issue's 1/3 is 35), nothing run twice.
-    assert result.n_runs == len(set(runner.runs)) == 38 and grid_runs(result) == 105
+    # Bounds from the rules (E = 16 class changes here: 21 coarse + <= 32 refine + the hint
+    # windows); the replay of this table (benchmarks/adaptive_vs_grid.py) documents the cost.
+    assert grid_runs(result) == 105
+    _assert_within_the_design_bound(result, runner, FIG3_LIKE, coarse=3 * len(FREQS))
 
 
 def test_band_on_one_line_only_is_found_and_not_continued(tmp_path):
@@ -510,8 +565,11 @@ def test_staggered_drops_the_upper_end_on_odd_lines_and_finds_the_edges(tmp_path
     coarse_40 = {r["frequency"] for r in result.rows
                  if r["gamma"] == 40.0 and r["adaptive_role"] == "coarse"}
     assert coarse_40 == {30.0, 50.0, 70.0, 90.0}
-    # Measured: 35 of 105 (continuation: 38), nothing run twice.
-    assert result.n_runs == len(set(runner.runs)) == 35
+    # Bounds from the rules: 3 coarse points on the 4 even lines, 2 on the 3 odd ones, at most
+    # one "end" run per odd line, refine and hints as for continuation; nothing run twice.
+    ends = [r for r in result.rows if r["adaptive_role"] == "end"]
+    assert len(ends) <= 3 and {r["frequency"] for r in ends} <= {40.0, 60.0, 80.0}
+    _assert_within_the_design_bound(result, runner, FIG3_LIKE, coarse=4 * 3 + 3 * 2)
 
 
 def test_staggered_runs_the_upper_end_under_a_band_at_the_middle(tmp_path):
@@ -521,6 +579,9 @@ def test_staggered_runs_the_upper_end_under_a_band_at_the_middle(tmp_path):
     result, _ = _continued(tmp_path / "mid", _table_truth(table), strategy="staggered")
     e = band_edges(result, "frequency", period=4)[60.0]
     assert 40.0 in _gammas(result, 60.0)
+    # The deferred upper end has its own role (not "hint").
+    top = [r for r in result.rows if (r["frequency"], r["gamma"]) == (60.0, 40.0)]
+    assert [r["adaptive_role"] for r in top] == ["end"]
     assert abs(e["upper_edge"] - 27.5) <= 2.5 and abs(e["lower_edge"] - 20.0) <= 2.5
 
 
@@ -531,8 +592,88 @@ def test_neighbour_keys_limit_the_hints_and_bad_values_are_refused(tmp_path):
     assert 17.5 not in _gammas(result, 60.0)
     assert result.adaptive["neighbour_keys"] == []
     same, _ = _continued(tmp_path / "all", _table_truth(FIG3_LIKE), neighbour_keys="frequency")
-    assert same.n_runs == 38 and "neighbour_keys" in same.adaptive
+    default, _ = _continued(tmp_path / "default", _table_truth(FIG3_LIKE))
+    # Naming the only line key is the default (all line keys): the same runs, in the same
+    # rounds and roles; only the stored options differ.
+    assert same.rows == default.rows and "neighbour_keys" in same.adaptive
+    assert "neighbour_keys" not in default.adaptive
     for bad, rule in (("gamma", r"\['gamma'\] is not a line key"), ([1], "sequence of line key"),
                       (["frequency", "frequency"], "a key is repeated")):
         with pytest.raises(tg.ConfigError, match=rf"neighbour_keys=.*is invalid: .*{rule}"):
             _continued(tmp_path / "bad", _table_truth(FIG3_LIKE), neighbour_keys=bad)
+
+
+# ----------------------------------------------------------------------------- review fixes
+def test_staggered_runs_the_upper_end_under_a_band_reaching_the_range_end(tmp_path):
+    # Period 3 from 20 to 40 on every line: on the odd lines (40, 60, 80 Hz, no coarse 40) the
+    # highest finished point 22.5 is period 3, as is the neighbours' upper end; the band may
+    # reach the range end, so the upper end is run there too (role "end") and the upper edge
+    # is the range end, exactly.
+    table = {f: {20.0 + 2.5 * i: 3 for i in range(9)} for f in FREQS}
+    result, _ = _continued(tmp_path / "top", _table_truth(table), strategy="staggered")
+    edges = band_edges(result, "frequency", period=3)
+    for f in FREQS:
+        assert 40.0 in _gammas(result, f), f
+        assert (edges[f]["upper_edge"], edges[f]["upper_error"]) == (40.0, 0.0), (f, edges[f])
+    roles = {r["frequency"]: r["adaptive_role"] for r in result.rows if r["gamma"] == 40.0}
+    assert roles == {30.0: "coarse", 40.0: "end", 50.0: "coarse", 60.0: "end",
+                     70.0: "coarse", 80.0: "end", 90.0: "coarse"}
+
+
+def test_band_edges_reports_an_unrun_stretch_to_the_range_end_as_an_open_bracket(tmp_path):
+    # Without a finished point above the band's highest point (22.5), the edge is any of the
+    # lattice points 22.5 .. 40 (k = 7 .. 14, 8 points): reported at their middle (k = 10,
+    # 30.0) with an error of 8 // 2 = 4 steps, never as 22.5 +- 0.
+    table = {70.0: {g: 3 for g in GAMMAS if g >= 20.0}}
+    result, _ = _continued(tmp_path / "open", _table_truth(table), frequency=[70.0])
+    result.rows = [r for r in result.rows if r["gamma"] != 40.0]
+    e = band_edges(result, "frequency")[70.0]
+    assert e["upper"] == 22.5 and math.isnan(e["upper_above"])
+    assert (e["upper_edge"], e["upper_error"]) == (30.0, 10.0)
+    # The range end itself is exact.
+    full = AdaptiveResult.load(result.path)
+    assert band_edges(full, "frequency")[70.0]["upper_edge"] == 40.0
+    assert band_edges(full, "frequency")[70.0]["upper_error"] == 0.0
+
+
+@pytest.mark.parametrize("strategy", ["continuation", "staggered"])
+def test_neighbours_follow_the_values_not_the_list_order(tmp_path, strategy):
+    order = [90.0, 30.0, 70.0, 50.0, 80.0, 40.0, 60.0]
+    truth = _table_truth(FIG3_LIKE)
+    ascending, _ = _continued(tmp_path / "a", truth, strategy=strategy)
+    shuffled, runner = _continued(tmp_path / "s", truth, strategy=strategy, frequency=order)
+    _assert_edges_within_one_step(shuffled, FIG3_LIKE)
+    # The same points ran (another list order numbers them differently).
+    points = {(r["frequency"], r["gamma"], r["adaptive_role"]) for r in ascending.rows}
+    assert {(r["frequency"], r["gamma"], r["adaptive_role"]) for r in shuffled.rows} == points
+    assert len(runner.runs) == len(set(runner.runs))
+
+
+def test_line_orders_sort_numeric_keys_and_keep_the_list_order_of_others():
+    from taichi_grains.adaptive import _line_orders
+
+    assert _line_orders({"frequency": [70.0, 30.0, 50.0], "rest_velocity": [None, 0.01],
+                         "restitution": ["wet", "dry"], "n_particles": [60, 40]}) == (
+        (1, 2, 0), (0, 1), (0, 1), (1, 0))
+
+
+def test_neighbour_keys_with_bisect_is_refused(tmp_path):
+    with pytest.raises(tg.ConfigError, match=r"neighbour_keys='frequency'\) is invalid: it has"
+                                             r" no effect with strategy='bisect'.*None"):
+        _run(tmp_path / "b", FakeRunner(), neighbour_keys="frequency")
+    assert not list(tmp_path.iterdir())
+
+
+@pytest.mark.parametrize("record, what", [
+    ({"series": {}}, r"has no 'row' mapping"),
+    ({"row": {"status": 0, "T_mean": 1.0}, "series": {}}, r"has no \['period'\]"),
+    ({"row": {"period": 1}, "series": {}}, r"has no \['status'\]"),
+    ({"row": {"status": 0, "period": "3"}, "series": {}}, r"period='3', not an integer"),
+])
+def test_a_runner_breaking_the_contract_is_named(tmp_path, record, what):
+    def runner(configs, **_):
+        return [record for _ in configs]
+
+    with pytest.raises(tg.ConfigError, match=r"adaptive_sweep: the runner's .*point 0 .*" + what
+                                             + r".*runner contract: runner\(configs"):
+        _run(tmp_path / "c", runner)

@@ -384,10 +384,11 @@ def test_adaptive_stability_diagram_shows_the_runs_the_lattice_and_the_edges(ada
     assert len(points) < 4 * 15  # the refinement left lattice points out
     roles = {p["role"] for p in points}
     assert "coarse" in roles and len(roles) >= 2
-    assert roles <= {"coarse", "refine", "hint", "flicker"}
+    assert roles <= {"coarse", "refine", "hint", "end", "flicker"}
     # Whether the flicker seeds run depends on the refinement rules: mark one point by hand so
-    # that every marker is drawn.
+    # that every marker is drawn (and one as a staggered line's deferred upper end).
     points[-1] = dict(points[-1], role="flicker")
+    points[-2] = dict(points[-2], role="end")
     edges = {p: band_edges(adaptive_result, "frequency", period=p) for p in (2, 3)}
     fig = adaptive_stability_diagram(points, adaptive_result.grid, edges=edges, title="synthetic")
     ax = fig.axes[0]
@@ -397,8 +398,9 @@ def test_adaptive_stability_diagram_shows_the_runs_the_lattice_and_the_edges(ada
                   if label.startswith("run: "))
     assert markers == len(points)  # one role marker per point run
     labels = ax.get_legend().get_texts()
-    assert {"period-3 lower edge $\\pm$ error", "period-2 upper edge $\\pm$ error"} <= {
-        t.get_text() for t in labels}
+    assert {"period-3 lower edge $\\pm$ error", "period-2 upper edge $\\pm$ error",
+            "run: deferred upper range end (staggered)"} <= {t.get_text() for t in labels}
+    assert len(by_label["run: deferred upper range end (staggered)"].get_offsets()) == 1
     path = rd.save_figure(fig, tmp_path / "fig3_adaptive.png")
     assert _rgb(path).shape == (750, 1350, 3)
     with pytest.raises(ValueError, match="role"):

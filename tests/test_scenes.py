@@ -58,7 +58,7 @@ def run_sweep_scene(name: str, out_dir, *extra: str) -> subprocess.CompletedProc
     return proc
 
 
-ADAPTIVE_ROLES = {"coarse", "refine", "hint", "flicker"}
+ADAPTIVE_ROLES = {"coarse", "refine", "hint", "end", "flicker"}
 
 
 def assert_adaptive_table(stem):

@@ -273,7 +273,8 @@ def test_tables_are_strict_json_and_nan_reads_back(tmp_path):
     assert rows[0]["T_mean"] is None and rows[1]["T_mean"] == 0.5 and rows[0]["T_std"] is None
     header = [line for line in Path(stem + ".csv").read_text().splitlines()
               if line.startswith("# ")][1:]
-    assert [line.split(":")[0] for line in header] == ["# base_config", "# grid", "# options"]
+    assert [line.split(":")[0] for line in header] == ["# base_config", "# grid", "# options",
+                                                        "# engine_revision", "# types"]
     for line in header:
         _strict_loads(line.split(": ", 1)[1])
     result = SweepResult.load(stem)
@@ -431,3 +432,146 @@ def test_grids_accept_array_likes_and_numpy_numbers(reference, capsys):
         sweep_module._check_grid(BASE, {"restitution": "dry"})
     with pytest.raises(tg.ConfigError, match="list of values"):
         sweep_module._check_grid(BASE, {"gamma": np.float64(10.0)})
+
+
+# ----------------------------------------------------------------------------- CSV alone
+def _typed_rows():
+    """Rows with every column type the CSV must keep: int, float, NaN, inf (NaN in the .npz
+    too), bool, text, numeric-looking text, NumPy scalars and a None grid value ("")."""
+    grid = {"gamma": [10.0, 20.0], "rest_velocity": [None, 0.01]}
+    meta = json.loads(sweep_module._dumps(sweep_module._meta(BASE, grid, FAKE_OPTIONS)))
+    rows = []
+    for i in range(4):
+        values = sweep_module._point_values(grid, i)
+        row = {"index": i}
+        row.update({k: sweep_module._column_value(v) for k, v in values.items()})
+        row.update(status=0, message="" if i else "a, \"quoted\" message", period=2 + i % 2,
+                   passing=str(2 + i % 2), label="007", steps=np.int64(10 * i),
+                   T_mean=np.float64(0.5) if i else math.nan, T_std=math.inf,
+                   fd3_passed=bool(i % 2), mixed=1 if i % 2 else 2.5, wall_seconds=1.0)
+        rows.append(row)
+    return meta, rows
+
+
+def _same_rows(a, b):
+    assert len(a) == len(b)
+    for x, y in zip(a, b):
+        assert list(x) == list(y)
+        for k in x:
+            assert type(x[k]) is type(y[k]), (k, x[k], y[k])
+            assert x[k] == y[k] or (isinstance(x[k], float) and math.isnan(x[k])
+                                    and math.isnan(y[k])), (k, x[k], y[k])
+
+
+def test_csv_alone_keeps_every_column_type(tmp_path):
+    meta, rows = _typed_rows()
+    stem = str(tmp_path / "typed")
+    sweep_module._write_tables(stem, meta, sweep_module._hash(meta), rows)
+    text = Path(stem + ".csv").read_text()
+    body = "".join(line for line in text.splitlines(True) if not line.startswith("#"))
+    assert "np." not in body and "inf" not in body
+    only = tmp_path / "only"
+    only.mkdir()
+    (only / "typed.csv").write_text(text)
+    npz, csv_alone = SweepResult.load(stem), SweepResult.load(only / "typed")
+    _same_rows(csv_alone.rows, npz.rows)
+    assert csv_alone.grid == npz.grid and csv_alone.options == npz.options
+    got = csv_alone.rows
+    assert [r["rest_velocity"] for r in got] == ["", 0.01, "", 0.01]
+    assert [r["passing"] for r in got] == ["2", "3", "2", "3"] and got[0]["label"] == "007"
+    assert got[0]["message"] == 'a, "quoted" message' and got[1]["message"] == ""
+    assert [type(r["mixed"]) for r in got] == [float, int, float, int]
+    assert math.isnan(got[0]["T_mean"]) and got[1]["T_mean"] == 0.5
+    assert all(math.isnan(r["T_std"]) for r in got) and got[3]["steps"] == 30
+    # An old CSV without the types line still loads, by inference (numeric-looking text
+    # becomes numbers there; the .npz and the typed CSV keep it).
+    lines = [line for line in text.splitlines(True) if not line.startswith("# types:")]
+    (only / "typed.csv").write_text("".join(lines))
+    assert SweepResult.load(only / "typed").rows[1]["passing"] == 3
+
+
+@pytest.mark.parametrize("edit, pattern", [
+    (lambda t: t.replace("format 2,", "format 9,", 1), r"only.*typed\.csv: sweep CSV format 9"
+     r" is not supported"),
+    (lambda t: t.replace("format 2,", "formt 2,", 1), r"typed\.csv, line 1: no format version"),
+    (lambda t: t.replace("# grid: [", "# grid: [[", 1), r"typed\.csv, line 3: the header line"
+     r" '# grid: .*cannot be read.*'# key: JSON'.*restore the file"),
+    (lambda t: t.replace("# options:", "#options", 1), r"typed\.csv, line 4: the header line"),
+    (lambda t: t.replace('"period": "int"', '"period": "complex"', 1), r"'# types:' header"
+     r" line is invalid \(unknown types \['complex'\]"),
+    (lambda t: t.replace('"period": "int", ', "", 1), r"'# types:' header line is invalid"
+     r" \(columns \['period'\]"),
+    (lambda t: t.replace("\n1,10.0,0.01,0,,3,", "\n1,10.0,0.01,0,,x,", 1), r"row 2, column"
+     r" 'period': 'x' is not a int"),
+])
+def test_bad_csv_headers_name_the_file_the_problem_and_the_fix(tmp_path, edit, pattern):
+    meta, rows = _typed_rows()
+    stem = str(tmp_path / "typed")
+    sweep_module._write_tables(stem, meta, sweep_module._hash(meta), rows)
+    only = tmp_path / "only"
+    only.mkdir()
+    text = Path(stem + ".csv").read_text()
+    changed = edit(text)
+    assert changed != text
+    (only / "typed.csv").write_text(changed)
+    with pytest.raises(tg.ConfigError, match=pattern):
+        SweepResult.load(only / "typed")
+
+
+class _CountingRunBatch:
+    """A fake ``run_batch`` (period 1 everywhere) that counts its configs and can fail."""
+
+    def __init__(self, fail_at=None):
+        self.configs, self.calls, self.fail_at = [], 0, fail_at
+
+    def __call__(self, configs, **_):
+        self.calls += 1
+        if self.fail_at == self.calls:
+            raise RuntimeError("killed")
+        configs = [c if isinstance(c, tg.SimulationConfig) else tg.SimulationConfig.from_dict(c)
+                   for c in configs]
+        self.configs += configs
+        return [{"row": {"status": 0, "message": "", "period": 1, "passing": "1",
+                         "T_mean": 0.1 * c.gamma}, "series": {"zcm": np.zeros(3)}}
+                for c in configs]
+
+
+def test_resume_from_the_csv_alone_keeps_its_rows(tmp_path, monkeypatch):
+    # A table kept as its .csv (committed without the .npz): the restart resumes its rows
+    # instead of emptying the CSV and rerunning every point.
+    grid = {"gamma": [10.0, 20.0, 30.0], "frequency": [50.0, 70.0]}
+    out = tmp_path / "kept"
+    first = _CountingRunBatch(fail_at=3)
+    monkeypatch.setattr(sweep_module, "run_batch", first)
+    with pytest.raises(RuntimeError, match="killed"):
+        tg.sweep(BASE, out=out, progress=False, transient=0.1, batch_size=2, **grid)
+    kept = Path(str(out) + ".csv").read_text()
+    os.remove(str(out) + ".npz")
+    partial = SweepResult.load(str(out) + ".csv")
+    assert len(partial.rows) == 4
+    second = _CountingRunBatch()
+    monkeypatch.setattr(sweep_module, "run_batch", second)
+    result = tg.sweep(BASE, out=out, progress=False, transient=0.1, batch_size=2, **grid)
+    assert len(second.configs) == 2 and result.complete
+    _same_rows(result.rows[:4], partial.rows)
+    assert Path(str(out) + ".npz").exists()
+    assert Path(str(out) + ".csv").read_text().startswith(kept.splitlines()[0])
+    # Never an empty table over a CSV that holds rows.
+    meta, _ = sweep_module._read_table(str(out))
+    with pytest.raises(tg.ConfigError, match=r"kept\.csv holds 6 finished rows.*erase them"):
+        sweep_module._write_tables(str(out), meta, "x", [])
+
+
+def test_adaptive_sweep_resumes_from_the_csv_alone(tmp_path):
+    from test_adaptive import FIG3_LIKE, FakeRunner, _continued, _table_truth
+
+    truth = _table_truth(FIG3_LIKE)
+    reference, _ = _continued(tmp_path / "ref", truth)
+    first = FakeRunner(truth, fail_at=5)
+    with pytest.raises(RuntimeError, match="killed"):
+        _continued(tmp_path / "k", truth, runner=first)
+    os.remove(tmp_path / "k.npz")
+    resumed, second = _continued(tmp_path / "k", truth)
+    assert not set(first.runs) & set(second.runs)
+    assert len(first.runs) + len(second.runs) == reference.n_runs
+    _same_rows(resumed.rows, reference.rows)

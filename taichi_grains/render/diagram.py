@@ -183,6 +183,7 @@ def threshold_panels(panels: Sequence[Mapping], ncols: int = 2, figsize=(9.0, 7.
 # ----------------------------------------------------------------------------- adaptive sweeps
 ROLE_MARKERS = {"coarse": ("o", "coarse grid"), "refine": ("s", "bisection"),
                 "hint": ("D", "neighbouring line's band (hint)"),
+                "end": ("^", "deferred upper range end (staggered)"),
                 "flicker": ("*", "flickered: extra seeds, majority")}
 """Marker and legend text per ``adaptive_role`` of a point (``adaptive_points``)."""
 
@@ -195,7 +196,7 @@ def adaptive_points(result) -> list[dict]:
     Returns ``AdaptiveResult.points()`` entries (line values, the swept value, ``"class"`` =
     majority class, ``"flicker"``, ``"indices"``, ...) with ``"role"`` added: ``"flicker"``
     where extra seeds ran, else the ``adaptive_role`` of the primary seed's run (``"coarse"``,
-    ``"refine"`` or ``"hint"``).
+    ``"refine"``, ``"hint"`` or ``"end"``: the upper range end a staggered line ran late).
     """
     points = getattr(result, "points", None)
     if not callable(points) or not hasattr(result, "rows"):
