@@ -50,6 +50,14 @@ resolution needs it, and 35 KB of state is L1/L2-resident), so the result is bit
 reproducible for a given backend whatever the thread count. Many steps and frames run per launch
 (launch overhead ~12 us would exceed a ~16 us step; docs/performance.md#traps-of-taichi-on-a-cpu).
 Geometry sizes are compile-time constants (runtime integers in index arithmetic are slower).
+
+Each step is written as its parts (``drift``, ``build_pairs``, ``pair_sweep``, ``wall_sweep``,
+``mean_velocity``, ``check_all``), which ``BatchEngine.profile_part`` times one at a time
+(``benchmarks/step_profile.py``, docs/performance.md#where-the-time-goes). Two of them are
+written for the CPU's pipeline without changing a bit of the result: the drift keeps the two
+largest deviations in four independent trackers (one chain of dependent max operations cost
+~1.2 us of a ~7 us dry step), and the checks screen all particles branch-free before the
+ordered pass that names the first failing one (1.9 -> 0.5 us per check).
 """
 
 
@@ -83,6 +91,8 @@ BIG = 1e300  # |value| below this, else NaN or infinite
 # A check every step cost ~6% of a wet step (measured); a particle faster than
 # TOO_FAST_FRACTION d per step for fewer steps than this can go unreported.
 CHECK_EVERY = 8
+# The parts of a step that ``BatchEngine.profile_part`` times one at a time, in kernel order.
+PROFILE_PARTS = ("drift", "build", "pair sweep", "walls", "mean velocity", "checks", "step")
 
 # Per-system counters, accumulated over the whole run (index into the ``counters`` field).
 COUNTER_NAMES = (
@@ -667,60 +677,141 @@ class BatchEngine:
         @ti.func
         def check_all(b):
             # Every check on every particle: every CHECK_EVERY steps and before each frame.
+            # A branch-free pass finds whether any particle fails (the same conditions as
+            # check_particle); only then does the ordered pass name the first one.
             zw = wall_now(b)
-            for i in range(iparams[b, IP["n"]]):
-                check_particle(b, i, zw, params[b, P["dt"]])
+            dt = params[b, P["dt"]]
+            n = iparams[b, IP["n"]]
+            bad = 0
+            for i in range(n):
+                xi = ti.cast(x[b, i], ti.f64)
+                zi = ti.cast(z[b, i], ti.f64)
+                vxi = ti.cast(vx[b, i], ti.f64)
+                vzi = ti.cast(vz[b, i], ti.f64)
+                ok = (ti.abs(xi) < BIG) & (ti.abs(zi) < BIG) & (ti.abs(vxi) < BIG) & (
+                    ti.abs(vzi) < BIG) & ((vxi * vxi + vzi * vzi) * dt * dt <= fast2)
+                if ti.static(ROUGH):
+                    ok = ok & (ti.abs(ti.cast(w[b, i], ti.f64)) < BIG)
+                if ti.static(not PZ):
+                    ok = ok & (zi - zw >= -escape_slack) & (zi - zw <= Lz + escape_slack)
+                bad = bad | ti.select(ok, 0, 1)
+            if bad != 0:
+                for i in range(n):
+                    check_particle(b, i, zw, dt)
 
         @ti.func
-        def step(b):
-            n = iparams[b, IP["n"]]
-            dt = params[b, P["dt"]]
-            g = params[b, P["gravity"]]
-            e_t = params[b, P["e_t"]]
-            v_rest = params[b, P["v_rest"]]
-            backoff = iparams[b, IP["backoff"]]
-            drop = 0.5 * g * dt * dt
+        def spin_factors(b):
             # Rough spheres (docstring): (1 + 1/q) for the Coulomb bound of a pair and a wall,
             # q/(1+q) for the tangential impulse, and the spin change per unit (1 + beta) s.
             q = params[b, P["inertia_q"]]
-            q_ratio = 1.0 + 1.0 / q
-            q_mass = q / (1.0 + q)
-            spin_pair = 1.0 / (2.0 * r * (1.0 + q))
+            return 1.0 + 1.0 / q, q / (1.0 + q), 1.0 / (2.0 * r * (1.0 + q))
+
+        @ti.func
+        def drift_one(b, i, dt, drop, g, sx, sz):
+            xi = wrap_x(x[b, i] + vx[b, i] * dt)
+            zi = z[b, i] + vz[b, i] * dt - drop
+            if ti.static(PZ):
+                zi = wrap_z(zi)
+            x[b, i] = ti.cast(xi, real)
+            z[b, i] = ti.cast(zi, real)
+            vz[b, i] = ti.cast(vz[b, i] - g * dt, real)
+            dxi = min_image_x(xi - x0[b, i])
+            dzi = min_image_z(zi - z0[b, i])
+            mx = dxi - sx
+            mz = dzi - sz
+            return dxi, dzi, mx * mx + mz * mz
+
+        @ti.func
+        def drift(b, n, dt, g):
+            # Step 1: exact ballistic drift of every particle; returns 1 if the pair list must
+            # be rebuilt.
             # A common shift s of all particles changes no pair distance, so the distance of a
             # pair can have shrunk by at most |dr_i - s| + |dr_j - s| since the last build, for
             # any s: rebuild once the two largest such deviations add up to the skin. s is the
             # mean displacement since the build, predicted from the last step's mean and mean
             # velocity (one pass instead of two), so the layer's collective flight and impacts
             # cost no rebuilds.
+            drop = 0.5 * g * dt * dt
             sx = mean_shift[b, 0] + mean_v[b, 0] * dt
             sz = mean_shift[b, 1] + mean_v[b, 1] * dt - drop
             tx = 0.0
             tz = 0.0
-            first2 = 0.0
-            second2 = 0.0
-            for i in range(n):
-                xi = wrap_x(x[b, i] + vx[b, i] * dt)
-                zi = z[b, i] + vz[b, i] * dt - drop
-                if ti.static(PZ):
-                    zi = wrap_z(zi)
-                x[b, i] = ti.cast(xi, real)
-                z[b, i] = ti.cast(zi, real)
-                vz[b, i] = ti.cast(vz[b, i] - g * dt, real)
-                dxi = min_image_x(xi - x0[b, i])
-                dzi = min_image_z(zi - z0[b, i])
+            # The two largest deviations, kept by four trackers (particles i mod 4) and merged:
+            # four short dependency chains instead of one long one; the same two values.
+            f0 = 0.0
+            s0 = 0.0
+            f1 = 0.0
+            s1 = 0.0
+            f2 = 0.0
+            s2 = 0.0
+            f3 = 0.0
+            s3 = 0.0
+            for h in range(n // 4):
+                i = 4 * h
+                dx0, dz0, m0 = drift_one(b, i, dt, drop, g, sx, sz)
+                dx1, dz1, m1 = drift_one(b, i + 1, dt, drop, g, sx, sz)
+                dx2, dz2, m2 = drift_one(b, i + 2, dt, drop, g, sx, sz)
+                dx3, dz3, m3 = drift_one(b, i + 3, dt, drop, g, sx, sz)
+                tx += dx0
+                tz += dz0
+                tx += dx1
+                tz += dz1
+                tx += dx2
+                tz += dz2
+                tx += dx3
+                tz += dz3
+                s0 = ti.max(s0, ti.min(f0, m0))
+                f0 = ti.max(f0, m0)
+                s1 = ti.max(s1, ti.min(f1, m1))
+                f1 = ti.max(f1, m1)
+                s2 = ti.max(s2, ti.min(f2, m2))
+                f2 = ti.max(f2, m2)
+                s3 = ti.max(s3, ti.min(f3, m3))
+                f3 = ti.max(f3, m3)
+            for i in range(4 * (n // 4), n):
+                dxi, dzi, mi = drift_one(b, i, dt, drop, g, sx, sz)
                 tx += dxi
                 tz += dzi
-                mx = dxi - sx
-                mz = dzi - sz
-                m2 = mx * mx + mz * mz
-                if m2 > second2:
-                    if m2 > first2:
-                        second2 = first2
-                        first2 = m2
-                    else:
-                        second2 = m2
+                s0 = ti.max(s0, ti.min(f0, mi))
+                f0 = ti.max(f0, mi)
+            # Merge: the largest of the four maxima, and the largest of everything else.
+            fa = ti.max(f0, f1)
+            fb = ti.max(f2, f3)
+            first2 = ti.max(fa, fb)
+            second2 = ti.max(ti.max(ti.max(s0, s1), ti.max(s2, s3)),
+                             ti.max(ti.min(f0, f1), ti.min(f2, f3)))
+            second2 = ti.max(second2, ti.min(fa, fb))
             mean_shift[b, 0] = tx / n
             mean_shift[b, 1] = tz / n
+            return ti.select(ti.sqrt(first2) + ti.sqrt(second2) > skin_length, 1, 0)
+
+        @ti.func
+        def pair_sweep(b, dt):
+            # One Gauss-Seidel sweep over the listed pairs (step 3).
+            q_ratio, q_mass, spin_pair = spin_factors(b)
+            sweep_pairs(b, dt, params[b, P["e_t"]], params[b, P["v_rest"]],
+                        iparams[b, IP["pair_kind"]], params[b, P["pair_p0"]],
+                        params[b, P["pair_p1"]], params[b, P["pair_p2"]],
+                        iparams[b, IP["backoff"]], params[b, P["mu"]], params[b, P["beta0"]],
+                        q_ratio, q_mass, spin_pair)
+
+        @ti.func
+        def wall_sweep(b, n, dt, zw, vw):
+            # Bottom and lid impacts of every particle (step 3).
+            q_ratio, q_mass, spin_pair = spin_factors(b)
+            for i in range(n):
+                wall_impact(b, i, zw, vw, params[b, P["omega"]], dt, params[b, P["e_t"]],
+                            params[b, P["v_rest"]], params[b, P["gravity"]],
+                            iparams[b, IP["wall_kind"]], params[b, P["wall_p0"]],
+                            params[b, P["wall_p1"]], params[b, P["wall_p2"]],
+                            iparams[b, IP["backoff"]], params[b, P["wall_mu"]],
+                            params[b, P["wall_beta0"]], q_ratio, q_mass, 2.0 * spin_pair)
+
+        @ti.func
+        def step(b):
+            n = iparams[b, IP["n"]]
+            dt = params[b, P["dt"]]
+            rebuild = drift(b, n, dt, params[b, P["gravity"]])
             step_count[b] = step_count[b] + 1
             t = ti.cast(step_count[b], ti.f64) * dt
             zw = 0.0
@@ -728,21 +819,12 @@ class BatchEngine:
             if ti.static(not PZ):
                 zw = container_z(b, t)
                 vw = container_v(b, t)
-            if ti.sqrt(first2) + ti.sqrt(second2) > skin_length or n_pairs[b] < 0:
+            if rebuild != 0 or n_pairs[b] < 0:
                 build_pairs(b, n, zw)
-            n_sweeps = iparams[b, IP["n_sweeps"]]
-            for _ in range(n_sweeps):
-                sweep_pairs(b, dt, e_t, v_rest, iparams[b, IP["pair_kind"]],
-                            params[b, P["pair_p0"]], params[b, P["pair_p1"]],
-                            params[b, P["pair_p2"]], backoff, params[b, P["mu"]],
-                            params[b, P["beta0"]], q_ratio, q_mass, spin_pair)
+            for _ in range(iparams[b, IP["n_sweeps"]]):
+                pair_sweep(b, dt)
                 if ti.static(not PZ):
-                    for i in range(n):
-                        wall_impact(b, i, zw, vw, params[b, P["omega"]], dt, e_t, v_rest, g,
-                                    iparams[b, IP["wall_kind"]], params[b, P["wall_p0"]],
-                                    params[b, P["wall_p1"]], params[b, P["wall_p2"]], backoff,
-                                    params[b, P["wall_mu"]], params[b, P["wall_beta0"]],
-                                    q_ratio, q_mass, 2.0 * spin_pair)
+                    wall_sweep(b, n, dt, zw, vw)
             mean_velocity(b, n)
             if step_count[b] % CHECK_EVERY == 0:
                 check_all(b)
@@ -783,7 +865,35 @@ class BatchEngine:
             for b in range(B):
                 build_pairs(b, iparams[b, IP["n"]], wall_now(b))
 
+        @ti.kernel
+        def profile_part(part: ti.i32, reps: ti.i32):
+            # One part of a step (PROFILE_PARTS), `reps` times on system 0's current state;
+            # compiled on the first call only (benchmarks/step_profile.py).
+            for b in range(1):
+                n = iparams[b, IP["n"]]
+                dt = params[b, P["dt"]]
+                for _ in range(reps):
+                    if part == 0:
+                        # Kept, so that the rebuild test is not optimised away.
+                        needed = drift(b, n, dt, params[b, P["gravity"]])
+                        frames_done[b] = frames_done[b] + needed
+                    elif part == 1:
+                        build_pairs(b, n, wall_now(b))
+                    elif part == 2:
+                        pair_sweep(b, dt)
+                    elif part == 3:
+                        if ti.static(not PZ):
+                            t = ti.cast(step_count[b], ti.f64) * dt
+                            wall_sweep(b, n, dt, container_z(b, t), container_v(b, t))
+                    elif part == 4:
+                        mean_velocity(b, n)
+                    elif part == 5:
+                        check_all(b)
+                    else:
+                        step(b)
+
         self._advance = advance
+        self._profile_part = profile_part
         self._rebuild_lists = rebuild_lists
 
     # ------------------------------------------------------------------ host API
@@ -896,6 +1006,16 @@ class BatchEngine:
                 self._spin_frames = np.zeros((self.B, self.K, self.NM), dtype=self.record_dtype)
         self._advance(n_frames, self._frames, self._spin_frames)
         return self.frames_done.to_numpy()
+
+    def profile_part(self, part: str, reps: int) -> None:
+        """Run one part of a step (``PROFILE_PARTS``) ``reps`` times on system 0's state.
+
+        For timing only (``benchmarks/step_profile.py``): a part alone is not a step, so the
+        state it leaves is not a trajectory of the model; ``load`` a state again afterwards.
+        """
+        if part not in PROFILE_PARTS:
+            raise ValueError(f"part = {part!r} is invalid: it must be one of {PROFILE_PARTS}")
+        self._profile_part(PROFILE_PARTS.index(part), int(reps))
 
     def release_frames(self):
         """Drop the frame buffer (a kept engine then holds no frame memory until it runs)."""

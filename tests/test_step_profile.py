@@ -1,0 +1,54 @@
+"""BatchEngine.profile_part (benchmarks/step_profile.py): its "step" is the engine's step."""
+
+import numpy as np
+import pytest
+
+import taichi_grains as tg
+from taichi_grains import driver
+from taichi_grains.engine import BatchEngine
+from taichi_grains.engine.batch import PROFILE_PARTS
+from taichi_grains.placement import initial_state
+
+
+def _engine(config):
+    pos, vel = initial_state(config)
+    eng = BatchEngine(1, config.n_particles, diameter=config.diameter, width=config.width,
+                      height=config.height, periodic_z=False, precision=config.precision,
+                      chunk_frames=2, rough=config.rough)
+    system = driver._system_parameters(config, pos, vel)
+    system["frames"] = 2
+    eng.load([system])
+    return eng, system, pos, vel
+
+
+@pytest.mark.parametrize("law", ["dry", "wet"])
+def test_profiled_steps_continue_a_run_bit_for_bit(law):
+    # Three frames of a run from the placed state, against 3 * steps_per_frame profiled steps.
+    c = tg.SimulationConfig.paper(law).replace(n_particles=200, width=0.05)
+    c = c.replace(duration=3 * c.frame_interval)
+    traj = tg.simulate(c)
+    eng, *_ = _engine(c)
+    eng.profile_part("step", 3 * c.steps_per_frame)
+    pos, vel, _ = eng.state()
+    eng.free()
+    assert traj.metadata["steps"] == 3 * c.steps_per_frame
+    assert np.array_equal(pos[0], traj.final_position)
+    assert np.array_equal(vel[0], traj.final_velocity)
+
+
+def test_every_part_runs_and_the_drift_moves_particles_ballistically():
+    c = tg.SimulationConfig.paper("dry").replace(n_particles=200, width=0.05)
+    eng, system, pos0, vel0 = _engine(c)
+    for part in PROFILE_PARTS:
+        eng.load([system])
+        eng.profile_part(part, 3)
+    eng.load([system])
+    eng.profile_part("drift", 1)
+    pos, vel, _ = eng.state()
+    eng.free()
+    dt, g = c.time_step, c.gravity
+    expected_z = pos0[:, 1] + vel0[:, 1] * dt - 0.5 * g * dt * dt
+    assert np.allclose(pos[0, :200, 1], expected_z, rtol=0, atol=1e-15)
+    assert np.allclose(vel[0, :200, 1], vel0[:, 1] - g * dt, rtol=0, atol=1e-15)
+    with pytest.raises(ValueError, match="part = 'sweep' is invalid"):
+        eng.profile_part("sweep", 1)
