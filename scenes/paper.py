@@ -4,9 +4,14 @@ Runs, in order, Figs. 1-6, the video, the paper comparison and the closure study
 this folder, each as its own ``main``), with one progress bar over the parts, and writes
 ``renders/paper_timing.md`` (+ ``.json``): the wall time of each part and the total.
 
-Figs. 3 and 4 run as adaptive sweeps (``--adaptive`` of their scenes: the period-class changes
-along Gamma refined by bisection instead of the full grid); ``--full-grid`` runs their full grids
-instead (no ``--adaptive``). The two write different tables and the same PNG.
+Fig. 3 runs as an adaptive sweep (``--adaptive`` of its scene: the period-class changes along
+Gamma refined instead of the full grid), which finds the full grid's 14 band edges on both
+committed Fig. 3 tables with 38-39 of the 105 runs. Fig. 4 runs its full grid by default: its
+13-point lines hold one-point bands and bands that move by several Gamma steps per parameter
+value, and the adaptive sweep missed some of them when replayed on the committed Fig. 4 result
+(docs/performance.md#adaptive-sweeps); ``--adaptive-fig4`` runs it adaptively anyway.
+``--full-grid`` runs both on their full grids. The two modes write different tables and the
+same PNG.
 
 Resumable: a finished part is recorded in ``renders/paper_progress[_closure].json`` and skipped
 on a restart (``--force`` reruns everything; a Fig. 3 or 4 part finished in the other mode,
@@ -17,7 +22,8 @@ resume point by point on their own, so a killed run loses no finished point.
     python scenes/paper.py --model closure     # the closure model
     python scenes/paper.py --quick             # smoke test into renders/quick/
     python scenes/paper.py --only fig1 fig5    # some parts
-    python scenes/paper.py --full-grid         # Figs. 3 and 4 on their full grids
+    python scenes/paper.py --full-grid         # Fig. 3 on its full grid too
+    python scenes/paper.py --adaptive-fig4     # Fig. 4 as an adaptive sweep (misses bands)
 """
 
 from __future__ import annotations
@@ -62,13 +68,19 @@ def part_argv(key: str, takes_model: bool, out_option: str, args) -> list[str]:
         argv += ["--model", args.model]
     if key in ("fig1", "fig2", "fig5", "fig6", "video", "comparison") and not args.quick:
         argv += ["--threads", str(args.threads)]
-    if key in ADAPTIVE_PARTS and not args.full_grid:
+    if key in adaptive_parts(args):
         argv.append("--adaptive")
     return argv
 
 
 ADAPTIVE_PARTS = ("fig3", "fig4")
-"""Parts whose scene takes ``--adaptive`` (the default here; ``--full-grid`` leaves it out)."""
+"""Parts whose scene takes ``--adaptive``."""
+
+
+def adaptive_parts(args) -> tuple:
+    """The parts run adaptively: Fig. 3 unless ``--full-grid``; Fig. 4 with ``--adaptive-fig4``."""
+    parts = () if args.full_grid else ("fig3",)
+    return parts + (("fig4",) if getattr(args, "adaptive_fig4", False) else ())
 
 
 def finished_before(done: dict, key: str, scene_argv: list[str]) -> bool:
@@ -92,6 +104,8 @@ def main(argv=None) -> int:
     p.add_argument("--force", action="store_true", help="rerun parts recorded as finished")
     p.add_argument("--threads", type=int, default=os.cpu_count() or 1,
                    help="CPU threads (default: all cores)")
+    p.add_argument("--adaptive-fig4", action="store_true",
+                   help="Fig. 4 as an adaptive sweep (default: its full grid; see the docstring)")
     p.add_argument("--full-grid", action="store_true",
                    help="Figs. 3 and 4 on their full grids (default: adaptive sweeps)")
     args = p.parse_args(argv)
@@ -143,7 +157,8 @@ def write_timing(args, done: dict, total: float, tag: str) -> None:
              "", "Written by `python scenes/paper.py"
              + (f" --model {args.model}" if args.model != "stated" else "")
              + (" --quick" if args.quick else "")
-             + (" --full-grid" if args.full_grid else "") + "` on "
+             + (" --full-grid" if args.full_grid else "")
+             + (" --adaptive-fig4" if getattr(args, "adaptive_fig4", False) else "") + "` on "
              + time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()) + f", {os.cpu_count()} cores."
              " A part finished in an earlier invocation keeps the time it took then.", "",
              "| part | wall time [s] | command |", "|---|---|---|"]

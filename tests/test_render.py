@@ -398,7 +398,7 @@ def test_adaptive_stability_diagram_shows_the_runs_the_lattice_and_the_edges(ada
                   if label.startswith("run: "))
     assert markers == len(points)  # one role marker per point run
     labels = ax.get_legend().get_texts()
-    assert {"period-3 lower edge $\\pm$ error", "period-2 upper edge $\\pm$ error",
+    assert {"period-3 band edges $\\pm$ error", "period-2 band edges $\\pm$ error",
             "run: deferred upper range end (staggered)"} <= {t.get_text() for t in labels}
     assert len(by_label["run: deferred upper range end (staggered)"].get_offsets()) == 1
     path = rd.save_figure(fig, tmp_path / "fig3_adaptive.png")

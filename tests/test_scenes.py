@@ -7,6 +7,8 @@ Gamma values than their defaults to keep the whole module under ~2 minutes.
 
 from __future__ import annotations
 
+import argparse
+import importlib.util
 import json
 import os
 import subprocess
@@ -196,6 +198,19 @@ def test_fig4_quick_adaptive(tmp_path):
     for panel, key in (("b", "n_particles"), ("c", "restitution"), ("d", "restitution")):
         assert assert_adaptive_table(tmp_path / f"fig4_{panel}_adaptive_quick").line_keys == [key]
     assert not list(tmp_path.glob("fig4_?_quick.csv"))  # no full-grid table
+
+
+def test_paper_runs_fig3_adaptive_and_fig4_on_its_grid_by_default():
+    # Fig. 4's adaptive sweep misses one-point and fast-moving bands (docs/performance.md), so
+    # the one command runs its full grid unless asked.
+    spec = importlib.util.spec_from_file_location("paper_scene", os.path.join(SCENES, "paper.py"))
+    paper = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(paper)
+    default = argparse.Namespace(full_grid=False, adaptive_fig4=False)
+    assert paper.adaptive_parts(default) == ("fig3",)
+    assert paper.adaptive_parts(argparse.Namespace(full_grid=True, adaptive_fig4=False)) == ()
+    assert paper.adaptive_parts(argparse.Namespace(full_grid=False, adaptive_fig4=True)) == (
+        "fig3", "fig4")
 
 
 def test_paper_runs_figs_3_and_4_adaptive_unless_full_grid(tmp_path):

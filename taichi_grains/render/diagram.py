@@ -116,15 +116,16 @@ def _draw_single_particle(ax, model: Mapping | None, lid_touch: Mapping | None,
                 label="lid touch estimate $2\\pi f\\sqrt{2h/g} - 1$")
 
 
-def _finish_diagram(ax, xe, ye, x: str, y: str, title: str | None) -> None:
-    """Limits, labels, the period shading legend beside the axes and the title."""
+def _finish_diagram(ax, xe, ye, x: str, y: str, title: str | None,
+                    periods: Sequence[int] = (2, 3, 4)) -> None:
+    """Limits, labels, the shading legend of ``periods`` beside the axes and the title."""
     ax.set_xlim(xe[0], xe[-1])
     ax.set_ylim(ye[0], ye[-1])
     ax.set_xlabel("f [Hz]" if x == "frequency" else x)
     ax.set_ylabel("$\\Gamma$" if y == "gamma" else y)
     handles, labels = ax.get_legend_handles_labels()
-    handles += [Patch(color=PERIOD_COLOURS[p], alpha=0.45) for p in (2, 3, 4)]
-    labels += ["period 2 (sim.)", "period 3 (sim.)", "period 4 (sim.)"]
+    handles += [Patch(color=PERIOD_COLOURS[p], alpha=0.45) for p in periods]
+    labels += [f"period {p} (sim.)" for p in periods]
     # Beside the axes: inside, the legend would hide the top-left points.
     ax.legend(handles, labels, fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0),
               frameon=False)
@@ -257,23 +258,26 @@ def _draw_lattice(ax, points, x, y, xs, ys) -> None:
 
 
 def _draw_edges(ax, edges: Mapping, shift: float) -> None:
-    """Per period, the reported lower (solid) and upper (dotted) band edges with their errors.
+    """Per period, the reported lower and upper band edges of each line with their errors.
 
     Period 2 is drawn ``shift`` left of each line, period 3 ``shift`` right, so neither bar
-    hides the run markers at the line itself.
+    hides the run markers at the line itself. No line joins the lines: the edges are measured
+    per line, and a line between them would read as an interpolation.
     """
     for period, per_line in sorted(edges.items()):
         colour = PERIOD_COLOURS.get(period, "k")
         offset = -shift if period == 2 else shift
-        xv = np.array(sorted(per_line), float) + offset
-        for side, ls in (("lower", "-"), ("upper", ":")):
-            yv = np.array([per_line[k][f"{side}_edge"] for k in sorted(per_line)], float)
-            err = np.array([per_line[k][f"{side}_error"] for k in sorted(per_line)], float)
-            if not np.isfinite(yv).any():
-                continue
-            ax.errorbar(xv, yv, yerr=np.nan_to_num(err), ls=ls, color=colour, marker="_",
-                        ms=9, mew=1.5, capsize=2, lw=1.2,
-                        label=f"period-{period} {side} edge $\\pm$ error")
+        keys = sorted(per_line)
+        xv = np.array(keys * 2, float) + offset
+        yv = np.array([per_line[k][f"{side}_edge"] for side in ("lower", "upper")
+                       for k in keys], float)
+        err = np.array([per_line[k][f"{side}_error"] for side in ("lower", "upper")
+                        for k in keys], float)
+        if not np.isfinite(yv).any():
+            continue
+        ax.errorbar(xv, yv, yerr=np.nan_to_num(err), ls="none", color=colour, marker="_",
+                    ms=9, mew=1.5, capsize=2, lw=1.2,
+                    label=f"period-{period} band edges $\\pm$ error")
 
 
 def adaptive_stability_diagram(points: Sequence[Mapping], lattice: Mapping[str, Sequence[float]],
@@ -318,7 +322,9 @@ def adaptive_stability_diagram(points: Sequence[Mapping], lattice: Mapping[str, 
     # Edges at +-0.3 cell and the single particle at -0.14 cell: apart from the run markers.
     _draw_edges(ax, edges or {}, 0.3 * cell)
     _draw_single_particle(ax, model, lid_touch, shift=-0.14 * cell)
-    _finish_diagram(ax, xe, ye, x, y, title)
+    # Only the periods that occur among the runs get a shading legend entry.
+    present = sorted({int(p["class"]) for p in points if int(p["class"]) in PERIOD_COLOURS})
+    _finish_diagram(ax, xe, ye, x, y, title, periods=present)
     return fig
 
 
