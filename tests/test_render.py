@@ -432,3 +432,25 @@ def test_adaptive_threshold_panels_draw_edges_errors_and_runs(adaptive_result, t
     bad = [{"title": "(a)", "xlabel": "f", "series": [dict(series, runs=[])]}]
     with pytest.raises(ValueError, match="one entry per x value"):
         adaptive_threshold_panels(bad)
+
+
+def test_threshold_panels_colour_a_law_alike_in_every_panel():
+    # Fig. 4: panel (a) has dry and wet, the others wet only; wet must not change colour.
+    from matplotlib.colors import to_hex
+
+    from taichi_grains.render.diagram import threshold_panels
+
+    def series(label, lo):
+        return {"label": label, "x": [1.0, 2.0], "lower": [lo, lo + 2.5],
+                "upper": [lo + 2.5, lo + 5.0], "step": 2.5}
+
+    fig = threshold_panels([
+        {"title": "a", "xlabel": "f", "series": [series("dry", 10.0), series("wet", 20.0)]},
+        {"title": "b", "xlabel": "N", "series": [series("wet", 20.0)]}])
+    colours = []
+    for ax in fig.axes[:2]:
+        handles, labels = ax.get_legend_handles_labels()
+        colours.append({lab: to_hex(h[0].get_color()) for h, lab in zip(handles, labels)
+                        if lab.endswith("lower")})
+    assert colours[0]["wet lower"] == colours[1]["wet lower"]
+    assert colours[0]["dry lower"] != colours[0]["wet lower"]

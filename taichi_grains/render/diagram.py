@@ -155,8 +155,10 @@ def threshold_panels(panels: Sequence[Mapping], ncols: int = 2, figsize=(9.0, 7.
             hi = np.asarray(s["upper"], float)
             err = 0.5 * float(s.get("step", 0.0) or 0.0)
             shift = (k - 0.5 * (len(panel["series"]) - 1)) * 0.01 * (np.ptp(xv) or 1.0)
+            # The same colour for a law in every panel (dry orange, wet blue).
             line = ax.errorbar(xv + shift, lo, yerr=err, marker=markers[k % len(markers)],
-                               ls="-", capsize=2, label=f"{s['label']} lower")
+                               ls="-", capsize=2, label=f"{s['label']} lower",
+                               color=SERIES_COLOURS.get(s["label"], f"C{k}"))
             ax.errorbar(xv + shift, hi, yerr=err, marker=markers[k % len(markers)], ls=":",
                         mfc="none", capsize=2, color=line[0].get_color(),
                         label=f"{s['label']} upper")
