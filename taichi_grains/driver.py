@@ -19,12 +19,12 @@ from contextlib import contextmanager
 import numpy as np
 
 from . import __version__
-from .buffers import frame_buffer
 from .config import DEFAULT_STEP_FRACTION, SimulationConfig
 from .errors import ConfigError, SimulationError
 from .placement import InitialState, initial_spin, initial_state, start_step
 from .progress import progress_bar
 from .trajectory import Trajectory
+from .trajectory_io import FrameRecorder
 
 # Frame buffers of one launch stay below this size [bytes].
 CHUNK_BUFFER_BYTES = 96 * 2**20
@@ -346,34 +346,16 @@ def simulate_many(configs: Sequence[SimulationConfig], *,
     ``error.trajectories`` (all of them).
     """
     configs = list(configs)
-    buffers = [None] * len(configs)
+    # One in-memory recorder per system (the CLI's interrupted runs use the same class).
+    recorders = [FrameRecorder(c, record_dtype) for c in configs]
 
-    def collect(k, first, pos, vel, spin):
-        if buffers[k] is None:
-            c = configs[k]
-            # frame_buffer: ~10x faster to fill than np.empty here (taichi_grains/buffers.py).
-            buffers[k] = (frame_buffer((c.n_frames, c.n_particles, 2), record_dtype),
-                          frame_buffer((c.n_frames, c.n_particles, 2), record_dtype),
-                          frame_buffer((c.n_frames, c.n_particles), record_dtype) if c.rough
-                          else None)
-        buffers[k][0][first:first + len(pos)] = pos
-        buffers[k][1][first:first + len(vel)] = vel
-        if spin is not None:
-            buffers[k][2][first:first + len(spin)] = spin
+    def collect(k, *chunk):
+        recorders[k](k, *chunk)
 
     infos = stream(configs, collect, initial_states=initial_states, progress=progress,
                    record_dtype=record_dtype, with_spin=True)
-    trajectories = []
-    for c, (pos, vel, spin), info in zip(configs, buffers, infos):
-        f = info["frames"]
-        t = info["start_time"] + np.arange(f) * c.frame_interval
-        trajectories.append(Trajectory(
-            time=t, position=pos[:f], velocity=vel[:f],
-            container_z=c.amplitude * np.sin(c.angular_frequency * t), config=c,
-            metadata=_metadata(c, info), final_position=info["final_position"],
-            final_velocity=info["final_velocity"],
-            angular_velocity=None if spin is None else spin[:f],
-            final_angular_velocity=info["final_angular_velocity"] if c.rough else None))
+    trajectories = [recorder.trajectory(_metadata(c, info), info)
+                    for c, recorder, info in zip(configs, recorders, infos)]
     failed = [k for k, info in enumerate(infos) if info["status"] != 0]
     if failed:
         k = failed[0]
