@@ -55,6 +55,21 @@ QUICK_OUT_DIR = os.path.join(DEFAULT_OUT_DIR, "quick")
 the committed full-length figures."""
 
 
+REUSE_HELP = ("run every sweep point here, even one that a sweep table in the output folder"
+              " already holds (by default such a point is copied, bit for bit the same run:"
+              " taichi_grains.reuse)")
+
+
+def add_reuse_argument(p: argparse.ArgumentParser) -> None:
+    """``--no-reuse``: the sweep scenes copy points other tables in their output folder hold."""
+    p.add_argument("--no-reuse", action="store_true", help=REUSE_HELP)
+
+
+def reuse_from(args, out_dir: str):
+    """The ``reuse=`` of a scene's sweeps: its output folder, or None with ``--no-reuse``."""
+    return None if getattr(args, "no_reuse", False) else out_dir
+
+
 def parser(description: str, default_seeds=(1,)) -> argparse.ArgumentParser:
     """An ``ArgumentParser`` with the options every scene has."""
     p = argparse.ArgumentParser(description=description,

@@ -45,6 +45,7 @@ import sys
 import time
 
 import numpy as np
+from _common import add_reuse_argument, reuse_from
 
 import taichi_grains as tg
 from taichi_grains.adaptive import band_edges
@@ -142,6 +143,7 @@ def main(argv=None) -> int:
     parser.add_argument("--name", default=None, help="output name (default fig3_stability)")
     parser.add_argument("--adaptive", action="store_true",
                         help="tg.adaptive_sweep over the same lattice (table <name>_adaptive)")
+    add_reuse_argument(parser)
     args = parser.parse_args(argv)
 
     args.out = args.out or ("renders/quick" if args.quick else "renders")
@@ -188,12 +190,13 @@ def main(argv=None) -> int:
     if args.adaptive:
         result = tg.adaptive_sweep(base, out, executor=executor, batch_size=batch,
                                    progress=True, transient=transient,
+                                   reuse=reuse_from(args, args.out),
                                    frequency=grid["frequency"], **lattice)
         print(f"adaptive: {result.n_runs} runs of the full grid's {len(configs)} points")
     else:
         result = tg.sweep(base, out=out, executor=executor, batch_size=batch,
                           progress=True, transient=transient, gamma=grid["gamma"],
-                          frequency=grid["frequency"])
+                          reuse=reuse_from(args, args.out), frequency=grid["frequency"])
     sweep_s = time.perf_counter() - t0
     if sweep_s > 1.0:
         # Points resumed from an earlier run are in the count but not in the time.

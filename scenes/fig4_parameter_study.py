@@ -42,6 +42,8 @@ import os
 import sys
 import time
 
+from _common import add_reuse_argument, reuse_from
+
 import taichi_grains as tg
 from taichi_grains.adaptive import band_edges
 from taichi_grains.render.diagram import (
@@ -180,6 +182,7 @@ def main(argv=None) -> int:
     parser.add_argument("--adaptive", action="store_true",
                         help="tg.adaptive_sweep per panel over the same Gamma lattice"
                              " (tables fig4_<panel>_adaptive...)")
+    add_reuse_argument(parser)
     args = parser.parse_args(argv)
 
     specs, gammas = panel_specs(args.quick, args.model)
@@ -212,11 +215,13 @@ def main(argv=None) -> int:
             batch = n_gamma * math.prod(len(v) for v in grid.values())
         if args.adaptive:
             runs = adaptive_runs(key, grid, base, args.out, suffix, batch_size=batch,
-                                 progress=True, transient=transient)
+                                 progress=True, transient=transient,
+                                 reuse=reuse_from(args, args.out))
             panels.append(adaptive_panel(key, runs, base))
             continue
         result = tg.sweep(base, out=out, batch_size=batch, progress=True,
-                          transient=transient, gamma=gammas, **grid)
+                          transient=transient, gamma=gammas, reuse=reuse_from(args, args.out),
+                          **grid)
         panel = _panel_series(key, result, grid)
         panels.append(panel)
         for s in panel["series"]:

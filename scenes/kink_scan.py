@@ -19,6 +19,7 @@ import os
 import sys
 
 import numpy as np
+from _common import add_reuse_argument, reuse_from
 
 import taichi_grains as tg
 from taichi_grains.render.metadata import new_figure, save_figure
@@ -28,7 +29,7 @@ RENDERS = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__)
 MODELS = ("stated", "closure")
 
 
-def scan(model: str, out_dir: str, quick: bool, seeds):
+def scan(model: str, out_dir: str, quick: bool, seeds, reuse=None):
     if quick:
         base = tg.SimulationConfig.paper("wet", model, n_particles=100, width=0.16 / 7,
                                          duration=0.6)
@@ -37,7 +38,8 @@ def scan(model: str, out_dir: str, quick: bool, seeds):
         base = tg.SimulationConfig.paper("wet", model)
         gammas, transient = [5.0 + 2.5 * k for k in range(15)], None
     return tg.sweep(base, out=os.path.join(out_dir, "kink_scan", f"wet70_{model}"),
-                    gamma=gammas, seed=list(seeds), progress=True, transient=transient)
+                    gamma=gammas, seed=list(seeds), progress=True, transient=transient,
+                    reuse=reuse)
 
 
 def per_gamma(result) -> dict:
@@ -59,10 +61,12 @@ def main(argv=None) -> int:
     p.add_argument("--out-dir", default=None,
                    help="outputs (default renders/, or renders/quick/ with --quick)")
     p.add_argument("--seeds", type=int, nargs="+", default=[1, 2])
+    add_reuse_argument(p)
     args = p.parse_args(argv)
     out_dir = args.out_dir or (os.path.join(RENDERS, "quick") if args.quick else RENDERS)
     seeds = args.seeds[:1] if args.quick else args.seeds
-    results = {m: scan(m, out_dir, args.quick, seeds) for m in MODELS}
+    results = {m: scan(m, out_dir, args.quick, seeds, reuse_from(args, out_dir))
+               for m in MODELS}
     data = {m: per_gamma(r) for m, r in results.items()}
 
     fig = new_figure(figsize=(8.0, 4.6))

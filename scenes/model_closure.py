@@ -43,6 +43,7 @@ import sys
 import time
 
 import numpy as np
+from _common import add_reuse_argument, reuse_from
 
 import taichi_grains as tg
 from taichi_grains import analysis
@@ -96,7 +97,8 @@ def tangential_label(config: tg.SimulationConfig) -> str:
 
 
 # ----------------------------------------------------------------------------- stage 1: runs
-def run_family(out_dir: str, base: tg.SimulationConfig, seeds, quick: bool, transient):
+def run_family(out_dir: str, base: tg.SimulationConfig, seeds, quick: bool, transient,
+               reuse=None):
     """The two sweeps of the family; returns their SweepResults."""
     laws = list(DRY_LAWS.values()) + list(WET_LAWS.values())
     smooth = list(SMOOTH_TANGENTIAL.values())
@@ -105,7 +107,7 @@ def run_family(out_dir: str, base: tg.SimulationConfig, seeds, quick: bool, tran
         laws = [DRY_LAWS["kappa SI"], WET_LAWS["eta 1 Pa s"]]
         smooth, rough = [1.0], [ROUGH_TANGENTIAL["mu=0.5,beta0=0.35"]]
     # Compartment heights every 2nd frame (1750 Hz at 70 Hz): enough for the f_d/3 lock-in.
-    options = dict(height_stride=2, progress=True, transient=transient)
+    options = dict(height_stride=2, progress=True, transient=transient, reuse=reuse)
     results = []
     disk = base.replace(inertia_factor=DISK_Q)
     families = [("rough", base, "friction", rough),
@@ -237,7 +239,8 @@ def closure_config(best: dict, base: tg.SimulationConfig, law: str) -> tg.Simula
     return base.replace(**changes)
 
 
-def predict(out_dir: str, best: dict, base: tg.SimulationConfig, quick: bool) -> dict:
+def predict(out_dir: str, best: dict, base: tg.SimulationConfig, quick: bool,
+            reuse=None) -> dict:
     """Fig. 3 coarse grid (wet), the dry band at 70/90 Hz, and the St_c / e_inf dependence."""
     gammas = [5.0 * k for k in range(1, 9)] if not quick else [20.0, 30.0]
     freqs = [30.0, 50.0, 70.0, 90.0] if not quick else [70.0]
@@ -248,10 +251,10 @@ def predict(out_dir: str, best: dict, base: tg.SimulationConfig, quick: bool) ->
     print(f"stage 3: predictions with the closure {best['tangential']} | {best['dry']} |"
           f" {best['wet']}", flush=True)
     fig3 = tg.sweep(wet, out=os.path.join(out_dir, tag + "_fig3_wet"), frequency=freqs,
-                    gamma=gammas, progress=True)
+                    gamma=gammas, progress=True, reuse=reuse)
     dry_band = tg.sweep(dry, out=os.path.join(out_dir, tag + "_dry"),
                         frequency=[70.0, 90.0] if not quick else [70.0], gamma=gammas,
-                        progress=True)
+                        progress=True, reuse=reuse)
     out = {"closure": {k: best[k] for k in ("tangential", "dry", "wet")},
            "fig3_wet": bands(fig3, "frequency"), "dry": bands(dry_band, "frequency")}
     wet_law = wet.restitution
@@ -276,7 +279,7 @@ def predict(out_dir: str, best: dict, base: tg.SimulationConfig, quick: bool) ->
                                                        stokes_convention=wet_law.stokes_convention)
                                      for s, e in ((15.0, 0.91), (40.0, 0.91), (90.0, 0.91),
                                                   (40.0, 0.6), (40.0, 0.98))],
-                        gamma=gammas, progress=True)
+                        gamma=gammas, progress=True, reuse=reuse)
         out["st_c_e_inf"] = {"mode": "scanned", "bands": bands(scan, "restitution")}
     return out
 
@@ -447,6 +450,7 @@ def main(argv=None) -> int:
                    help="outputs (default renders/, or renders/quick/ with --quick)")
     p.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3])
     p.add_argument("--no-predict", action="store_true", help="stop after scoring")
+    add_reuse_argument(p)
     args = p.parse_args(argv)
     out_dir = args.out_dir or (os.path.join(RENDERS, "quick") if args.quick else RENDERS)
     data_dir = os.path.join(out_dir, "model_closure")
@@ -459,7 +463,7 @@ def main(argv=None) -> int:
     if args.quick:
         base = base.replace(n_particles=100, width=0.16 / 7, frames_per_cycle=50)
     t0 = time.perf_counter()
-    results = run_family(data_dir, base, seeds, args.quick, transient)
+    results = run_family(data_dir, base, seeds, args.quick, transient, reuse_from(args, out_dir))
     table = members(results, transient)
     scored = closures(table)
     preds = []
@@ -471,7 +475,7 @@ def main(argv=None) -> int:
         if stated_units and stated_units[0] is not scored[0]:
             chosen.append(stated_units[0])
         for closure in chosen:
-            preds.append(predict(data_dir, closure, base, args.quick))
+            preds.append(predict(data_dir, closure, base, args.quick, reuse_from(args, out_dir)))
     # Engine time of every run made (each sweep row's share of its batch), also when resumed.
     sweeps = [os.path.join(data_dir, f) for f in sorted(os.listdir(data_dir))
               if f.endswith(".npz")]

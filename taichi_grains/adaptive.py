@@ -947,7 +947,7 @@ def adaptive_sweep(base_config: SimulationConfig, out: str | os.PathLike, *,
                    progress: bool | Callable | None = None, executor=None,
                    runner: Callable | None = None, transient: float | None = None,
                    criterion: Mapping | None = None, height_stride: int | None = None,
-                   n_compartments: int = 50, **lines) -> AdaptiveResult:
+                   n_compartments: int = 50, reuse=None, **lines) -> AdaptiveResult:
     """Find where the period class changes along ``along`` on every line; resumable.
 
     Parameters
@@ -1009,6 +1009,10 @@ def adaptive_sweep(base_config: SimulationConfig, out: str | os.PathLike, *,
         default) does; ``row`` needs at least ``status`` and ``period`` (integers; a record
         without them is a ConfigError naming this contract). With an executor it is submitted
         with the configs as dicts. Tests and replays inject a fake one.
+    reuse : path, sequence of paths or None
+        As for ``tg.sweep``: a point already run in another sweep table (same config, analysis
+        options and engine revision) is copied instead of run. The rounds are the same (a copy
+        is the same run); only the runs made here are fewer.
     **lines
         The other SimulationConfig fields, each a 1-D list of values (every combination is one
         line), e.g. ``frequency=[30.0, 50.0, 70.0]``.
@@ -1077,16 +1081,19 @@ def adaptive_sweep(base_config: SimulationConfig, out: str | os.PathLike, *,
                                       " longer duration or pass a shorter transient=.")
                 configs[index] = c
 
+    from .reuse import reuse_index
+
+    sources = reuse_index(reuse, task_options, exclude=stem)
     lock = _lock(stem)
     try:
         return _run_locked(stem, meta, digest, grid, plan, configs, batch_size, progress,
-                           executor, runner or run_batch, task_options)
+                           executor, runner or run_batch, task_options, sources)
     finally:
         lock.release()
 
 
 def _run_locked(stem, meta, digest, grid, plan, configs, batch_size, progress, executor,
-                runner, task_options) -> AdaptiveResult:
+                runner, task_options, sources=None) -> AdaptiveResult:
     """The body of ``adaptive_sweep`` once it holds ``<stem>.lock``."""
 
     def adaptive_only(old):
@@ -1108,9 +1115,12 @@ def _run_locked(stem, meta, digest, grid, plan, configs, batch_size, progress, e
             break
         number = len(rounds) - 1
         pending = [(i, role) for i, role in rounds[-1] if i not in finished]
+        copied = (sources.records([i for i, _ in pending], configs) if sources is not None
+                  else {})
         groups: dict = {}
         for i, role in pending:
-            groups.setdefault(_geometry_key(configs[i]), []).append((i, role))
+            if i not in copied:
+                groups.setdefault(_geometry_key(configs[i]), []).append((i, role))
         batches = [members[j:j + batch_size] for members in groups.values()
                    for j in range(0, len(members), batch_size)]
         known = len(finished) + len(pending)
@@ -1136,6 +1146,9 @@ def _run_locked(stem, meta, digest, grid, plan, configs, batch_size, progress, e
                 _write_tables(stem, meta, digest, rows)
                 bar.update_to(len(finished))
 
+            if copied:
+                finish([(i, role) for i, role in pending if i in copied],
+                       [copied[i] for i, _ in pending if i in copied])
             run_batches(batches, lambda batch: [configs[i] for i, _ in batch], runner,
                         task_options, executor, finish)
     return AdaptiveResult.load(stem)

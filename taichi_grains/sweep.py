@@ -803,7 +803,7 @@ def sweep(base_config: SimulationConfig, out: str | os.PathLike, *, executor=Non
           batch_size: int | None = None, progress: bool | Callable | None = None,
           transient: float | None = None, criterion: Mapping | None = None,
           height_stride: int | None = None, n_compartments: int = 50,
-          **grid) -> SweepResult:
+          reuse=None, **grid) -> SweepResult:
     """Run the cartesian product of ``grid`` around ``base_config``; resumable.
 
     Parameters
@@ -834,6 +834,11 @@ def sweep(base_config: SimulationConfig, out: str | os.PathLike, *, executor=Non
         Keep the compartment c.m. heights every ``height_stride``-th frame (None: not kept).
     n_compartments : int
         N_c for T~ and the heights [-] (paper: 50).
+    reuse : path, sequence of paths or None
+        Other sweep tables (stems) or folders holding them: a point whose config, analysis
+        options and engine revision equal a finished point there is copied (row and series, bit
+        for bit the same run; ``wall_seconds`` 0.0) instead of run (``taichi_grains.reuse``).
+        None (default): every point runs here.
     **grid
         SimulationConfig field names with 1-D lists of values (lists, tuples, ranges or NumPy
         arrays; NumPy numbers become Python ones), e.g. ``frequency=[40.0, 70.0],
@@ -894,10 +899,13 @@ def sweep(base_config: SimulationConfig, out: str | os.PathLike, *, executor=Non
                               f" duration {c.duration:g} s, so nothing is left to analyse."
                               " Use a longer duration or pass a shorter transient=.")
 
+    from .reuse import reuse_index
+
+    sources = reuse_index(reuse, options, exclude=stem)
     lock = _lock(stem)
     try:
         return _run_locked(stem, meta, digest, grid, configs, n_points, batch_size, progress,
-                           executor, options)
+                           executor, options, sources)
     finally:
         lock.release()
 
@@ -923,11 +931,13 @@ def _resumed_rows(stem: str, meta: dict, caller: str, check=None) -> tuple[bool,
 
 
 def _run_locked(stem, meta, digest, grid, configs, n_points, batch_size, progress, executor,
-                task_options) -> SweepResult:
+                task_options, sources=None) -> SweepResult:
     """The body of ``sweep`` once it holds the ``<stem>.lock``."""
     exists, rows = _resumed_rows(stem, meta, "sweep")
     finished = {r["index"] for r in rows}
     pending = [i for i in range(n_points) if i not in finished]
+    copied = sources.records(pending, configs) if sources is not None else {}
+    pending = [i for i in pending if i not in copied]
 
     # Batches: grid order, grouped by geometry (one engine per geometry).
     from .driver import _geometry_key
@@ -953,7 +963,9 @@ def _run_locked(stem, meta, digest, grid, configs, n_points, batch_size, progres
             _write_tables(stem, meta, digest, rows)
             bar.update_to(len(rows))
 
-        if not exists:
+        if copied:
+            finish(list(copied), list(copied.values()))
+        elif not exists:
             _write_tables(stem, meta, digest, rows)
         run_batches(batches, lambda batch: [configs[i] for i in batch], run_batch,
                     task_options, executor, finish)
