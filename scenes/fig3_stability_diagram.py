@@ -133,7 +133,7 @@ def main(argv=None) -> int:
     parser.add_argument("--model", choices=("stated", "closure"), default="stated",
                         help="the paper's stated model or the closure (SimulationConfig.paper)")
     parser.add_argument("--batch-size", type=int, default=None,
-                        help="systems per engine (default: CPU cores)")
+                        help="most systems per engine (default: sweep.default_batch_size())")
     parser.add_argument("--dask", default=None, help="dask.distributed scheduler address")
     parser.add_argument("--frequency", type=float, nargs="+", default=None,
                         help="override the f grid [Hz] (use a new --name: a sweep resumes only"

@@ -176,7 +176,7 @@ def main(argv=None) -> int:
     parser.add_argument("--model", choices=("stated", "closure"), default="stated",
                         help="the paper's stated model or the closure (SimulationConfig.paper)")
     parser.add_argument("--batch-size", type=int, default=None,
-                        help="systems per engine (default: CPU cores)")
+                        help="most systems per engine (default: sweep.default_batch_size())")
     parser.add_argument("--panels", nargs="+", default=["a", "b", "c", "d"],
                         choices=["a", "b", "c", "d"], help="panels to run")
     parser.add_argument("--adaptive", action="store_true",

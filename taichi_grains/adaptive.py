@@ -48,8 +48,9 @@ band reaching it would be reported by ``band_edges`` as an open bracket up to th
 (its middle, with the error to either end). Replayed: stated 35 / 105 (0.33), closure 37 / 105
 (0.35), 14 / 14 each, so it is NOT the default: the rule that keeps a middle band's upper edge
 bracketed costs the closure table 2 runs; without it (34 / 35 runs) a band through the middle
-point of a line without the upper end was reported as reaching the range end. ``neighbour_keys=`` names the
-line keys whose neighbours the hints follow (default: all). ``strategy="bisect"`` is the algorithm above, unchanged.
+point of a line without the upper end was reported as reaching the range end.
+``neighbour_keys=`` names the line keys whose neighbours the hints follow (default: all).
+``strategy="bisect"`` is the algorithm above, unchanged.
 
 The class of a run is its ``period`` (``classify_period``), 0 where the run failed (status != 0);
 with ``classes=(2, 3)`` only those periods are told apart and every other outcome is one class,
@@ -60,9 +61,9 @@ form ``scenes/fig3_stability_diagram.py`` uses) and the results compare point by
 ``tg.sweep`` over the same lattice.
 
 Runs happen in **rounds**: a round holds all points the finished ones call for, on all lines
-together, cut into batches of ``batch_size`` systems per engine (as ``tg.sweep`` does), so every
-core has work. The rounds are a deterministic function of the finished points: the schedule is
-replayed from round 0 on the stored results, and the first round with missing points is the one
+together, cut into batches of at most ``batch_size`` systems per engine, of nearly equal size
+(as ``tg.sweep`` does), so every core has work. The rounds are a deterministic function of the
+finished points: the schedule is replayed from round 0 on the stored results, and the first round with missing points is the one
 that runs. A killed and restarted adaptive sweep therefore runs exactly the points an
 uninterrupted one would have, loses none and recomputes none.
 
@@ -110,6 +111,8 @@ from .sweep import (
     _stem,
     _write_series,
     _write_tables,
+    balanced_batches,
+    default_batch_size,
     run_batch,
     run_batches,
 )
@@ -1042,10 +1045,10 @@ def adaptive_sweep(base_config: SimulationConfig, out: str | os.PathLike, *,
         raise _fail("transient", transient, "it must be None or a time >= 0 [s]",
                     "give e.g. transient=0.5")
     if batch_size is None:
-        batch_size = os.cpu_count() or 1
+        batch_size = default_batch_size()
     if isinstance(batch_size, bool) or not isinstance(batch_size, int) or batch_size < 1:
         raise _fail("batch_size", batch_size, "it must be an integer >= 1 (systems per engine)",
-                    "give e.g. batch_size=2, or None for the number of CPU cores")
+                    "give e.g. batch_size=2, or None for sweep.default_batch_size()")
     if height_stride is not None and (not isinstance(height_stride, int) or height_stride < 1):
         raise _fail("height_stride", height_stride, "it must be None or an integer >= 1",
                     "give e.g. height_stride=25")
@@ -1121,8 +1124,8 @@ def _run_locked(stem, meta, digest, grid, plan, configs, batch_size, progress, e
         for i, role in pending:
             if i not in copied:
                 groups.setdefault(_geometry_key(configs[i]), []).append((i, role))
-        batches = [members[j:j + batch_size] for members in groups.values()
-                   for j in range(0, len(members), batch_size)]
+        batches = [b for members in groups.values()
+                   for b in balanced_batches(members, batch_size)]
         known = len(finished) + len(pending)
         with progress_bar(known, progress, unit="run", desc=f"adaptive round {number}",
                           initial=len(finished)) as bar:

@@ -819,8 +819,9 @@ def sweep(base_config: SimulationConfig, out: str | os.PathLike, *, executor=Non
         ``executor.submit(run_batch, ...)`` (``ProcessPoolExecutor``, ``dask.distributed.Client``,
         ...) and results are written as they finish.
     batch_size : int or None
-        Systems simulated together in one engine (one thread each) [-]; None: the number of
-        CPU cores. Points sharing a geometry are batched together, in grid order.
+        Most systems simulated together in one engine [-]; None: ``BATCH_PER_CORE`` x the
+        number of CPU cores. Points sharing a geometry are batched together, in grid order,
+        in batches of nearly equal size (``balanced_batches``).
     progress : bool, callable or None
         Show points done and the ETA on stderr (a tqdm bar, ``taichi_grains.progress``; None:
         when stderr is a terminal), or call ``progress(done, total, elapsed_s, eta_s)`` after
@@ -867,7 +868,7 @@ def sweep(base_config: SimulationConfig, out: str | os.PathLike, *, executor=Non
         raise ConfigError(f"sweep(transient={transient!r}) is invalid: give None or a time >= 0"
                           " [s].")
     if batch_size is None:
-        batch_size = os.cpu_count() or 1
+        batch_size = default_batch_size()
     if not isinstance(batch_size, int) or batch_size < 1:
         raise ConfigError(f"sweep(batch_size={batch_size!r}) is invalid: it must be an integer"
                           " >= 1.")
@@ -945,8 +946,7 @@ def _run_locked(stem, meta, digest, grid, configs, n_points, batch_size, progres
     groups: dict = {}
     for i in pending:
         groups.setdefault(_geometry_key(configs[i]), []).append(i)
-    batches = [members[j:j + batch_size] for members in groups.values()
-               for j in range(0, len(members), batch_size)]
+    batches = [b for members in groups.values() for b in balanced_batches(members, batch_size)]
 
     with progress_bar(n_points, progress, unit="point", desc="sweep",
                       initial=len(rows)) as bar:
@@ -970,6 +970,36 @@ def _run_locked(stem, meta, digest, grid, configs, n_points, batch_size, progres
         run_batches(batches, lambda batch: [configs[i] for i in batch], run_batch,
                     task_options, executor, finish)
     return SweepResult.load(stem)
+
+
+BATCH_PER_CORE = 8
+"""Default systems per engine per CPU core. The engine hands systems to threads dynamically
+(one system per task, block_dim = 1), but every chunk of frames ends with all threads waiting
+for the slowest system, so one system per core wastes the time the cheaper one waits. Measured
+on 2 cores (16 Fig. 4 (a) points, 1.5 s each, two rounds): 2 systems per batch 14.9 / 15.0 s,
+4: 14.0 / 13.9, 8: 12.9 / 12.8, 16: 12.3 / 12.1 (docs/performance.md#batches)."""
+
+
+def default_batch_size() -> int:
+    """``BATCH_PER_CORE`` x the CPU cores [-]: ``sweep``'s and ``adaptive_sweep``'s default."""
+    return BATCH_PER_CORE * (os.cpu_count() or 1)
+
+
+def balanced_batches(members: Sequence, batch_size: int) -> list[list]:
+    """``members`` cut, in order, into the fewest batches of at most ``batch_size``, of
+    nearly equal size (sizes differ by at most one): 17 points at 16 per batch are 9 + 8,
+    not 16 + 1, so no batch leaves a core idle for a whole batch."""
+    members = list(members)
+    if not members:
+        return []
+    count = -(-len(members) // batch_size)
+    base, extra = divmod(len(members), count)
+    out, start = [], 0
+    for k in range(count):
+        size = base + (k < extra)
+        out.append(members[start:start + size])
+        start += size
+    return out
 
 
 def run_batches(batches, configs_of: Callable, runner: Callable, options: Mapping, executor,

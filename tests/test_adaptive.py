@@ -113,7 +113,7 @@ def test_odd_coarse_intervals_bisect_at_the_lower_middle(tmp_path):
     runner = FakeRunner()
     result = _run(tmp_path / "odd", runner, frequency=[70.0], coarse_step=7.5)
     assert [sorted(g for _, g, _ in b) for b in runner.batches] == [
-        [5.0, 12.5, 20.0, 27.5], [35.0, 40.0], [15.0, 22.5], [17.5, 25.0]]
+        [5.0, 12.5, 20.0], [27.5, 35.0, 40.0], [15.0, 22.5], [17.5, 25.0]]  # 6 at <= 4: 3 + 3
     assert band_edges(result, "frequency")[70.0]["bands"] == [(17.5, 25.0)]
     assert result.n_runs == 10
 
@@ -221,21 +221,22 @@ def test_resume_after_interruption_runs_every_point_once(tmp_path, fail_at):
 
 
 def test_interrupted_inside_a_refinement_round_resumes_that_round(tmp_path):
-    # Batches 1-4 are round 0 (15 points, batches of 4); batch 6 is in round 1.
+    # Batches 1-4 are round 0 (15 points: 4, 4, 4, 3); round 1's 6 points are batches 5-6
+    # (3 + 3), so the failure at batch 6 leaves 15 + 3 rows.
     first = FakeRunner(fail_at=6)
     with pytest.raises(RuntimeError):
         _run(tmp_path / "r", first)
     partial = AdaptiveResult.load(tmp_path / "r")
-    assert len(partial.rows) == 19
+    assert len(partial.rows) == 18
     rounds, done = plan_rounds(partial._plan, partial._finished())
     assert not done and len(rounds) == 2  # round 1 is the one with missing runs
-    assert len(partial.pending) == 2
+    assert len(partial.pending) == 3
     second = FakeRunner()
     result = _run(tmp_path / "r", second)
-    # It first finishes round 1 (the 2 runs left), then runs round 2 (5 runs).
-    assert [len(b) for b in second.batches] == [2, 4, 1]
+    # It first finishes round 1 (the 3 runs left), then runs round 2 (5 runs: 3 + 2).
+    assert [len(b) for b in second.batches] == [3, 3, 2]
     assert {r["adaptive_round"] for r in result.rows
-            if (r["frequency"], r["gamma"], r["seed"]) in second.runs[:2]} == {1}
+            if (r["frequency"], r["gamma"], r["seed"]) in second.runs[:3]} == {1}
 
 
 def test_executor_gives_the_same_table(tmp_path):

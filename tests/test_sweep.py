@@ -575,3 +575,18 @@ def test_adaptive_sweep_resumes_from_the_csv_alone(tmp_path):
     assert not set(first.runs) & set(second.runs)
     assert len(first.runs) + len(second.runs) == reference.n_runs
     _same_rows(resumed.rows, reference.rows)
+
+
+@pytest.mark.parametrize("n, size", [(1, 16), (16, 16), (17, 16), (65, 16), (5, 2), (7, 3)])
+def test_balanced_batches_are_few_ordered_and_even(n, size):
+    batches = sweep_module.balanced_batches(list(range(n)), size)
+    assert [i for b in batches for i in b] == list(range(n))  # every point once, in order
+    assert len(batches) == -(-n // size)  # as few batches as the size allows
+    lengths = [len(b) for b in batches]
+    assert max(lengths) <= size and max(lengths) - min(lengths) <= 1
+    assert sweep_module.balanced_batches([], size) == []
+
+
+def test_default_batch_size_is_a_multiple_of_the_cores():
+    assert sweep_module.default_batch_size() == (sweep_module.BATCH_PER_CORE
+                                                 * (os.cpu_count() or 1))
