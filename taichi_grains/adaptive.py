@@ -63,9 +63,10 @@ form ``scenes/fig3_stability_diagram.py`` uses) and the results compare point by
 Runs happen in **rounds**: a round holds all points the finished ones call for, on all lines
 together, cut into batches of at most ``batch_size`` systems per engine, of nearly equal size
 (as ``tg.sweep`` does), so every core has work. The rounds are a deterministic function of the
-finished points: the schedule is replayed from round 0 on the stored results, and the first round with missing points is the one
-that runs. A killed and restarted adaptive sweep therefore runs exactly the points an
-uninterrupted one would have, loses none and recomputes none.
+finished points: the schedule is replayed from round 0 on the stored results, and the first
+round with missing points is the one that runs. A killed and restarted adaptive sweep
+therefore runs exactly the points an uninterrupted one would have, loses none and recomputes
+none.
 
 Output is a ``tg.sweep`` table (``taichi_grains.sweep.SWEEP_KIND``; ``<out>.npz``, ``<out>.csv``,
 ``<out>.points/``, ``<out>.lock``, strict JSON, atomic rewrites after every batch) of the full

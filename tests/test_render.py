@@ -407,6 +407,33 @@ def test_adaptive_stability_diagram_shows_the_runs_the_lattice_and_the_edges(ada
         adaptive_stability_diagram([dict(points[0], role="guess")], adaptive_result.grid)
 
 
+def test_adaptive_stability_diagram_rings_the_points_with_persistent_kinks(tmp_path):
+    """As the full-grid diagram does: a point is ringed where its runs' mean kink fraction is
+    >= 1/2; a point with the kink column NaN (failed analysis) or absent is not."""
+    from taichi_grains.render.diagram import adaptive_points, adaptive_stability_diagram
+
+    def runner(configs, **options):
+        out = _fake_runner(configs, **options)
+        for c, rec in zip(configs, out):
+            c = c if isinstance(c, tg.SimulationConfig) else tg.SimulationConfig.from_dict(c)
+            kinked = (c.frequency, c.gamma) == (70.0, 22.5)  # a coarse point
+            rec["row"]["kink_fraction"] = 0.8 if kinked else (math.nan if c.gamma == 40.0
+                                                                else 0.3)
+        return out
+
+    base = tg.SimulationConfig(n_particles=60, width=40 * 0.8e-3, duration=0.3)
+    result = tg.adaptive_sweep(base, tmp_path / "k", lo=5.0, hi=40.0, resolution=2.5,
+                               transient=0.1, progress=False, runner=runner,
+                               frequency=[50.0, 70.0])
+    points = adaptive_points(result)
+    by_place = {(p["frequency"], p["gamma"]): p["kink_fraction"] for p in points}
+    assert by_place[(70.0, 22.5)] == 0.8 and math.isnan(by_place[(70.0, 40.0)])
+    fig = adaptive_stability_diagram(points, result.grid)
+    ringed = [c for c in fig.axes[0].collections if "kinks" in str(c.get_label())]
+    assert len(ringed) == 1
+    np.testing.assert_array_equal(ringed[0].get_offsets(), [[70.0, 22.5]])
+
+
 def test_adaptive_threshold_panels_draw_edges_errors_and_runs(adaptive_result, tmp_path):
     from taichi_grains.adaptive import band_edges
     from taichi_grains.render.diagram import adaptive_points, adaptive_threshold_panels

@@ -76,12 +76,7 @@ def stability_diagram(rows: Sequence[Mapping], x: str = "frequency", y: str = "g
                                hatch="xx" if r["status"] != 0 else None))
     ax.scatter([r[x] for r in rows], [r[y] for r in rows], s=6, c="k", marker=".",
                label="simulated point")
-    kinked = [r for r in rows if r["status"] == 0
-              and np.nan_to_num(r.get("kink_fraction", np.nan)) >= kink_fraction]
-    if kinked:
-        ax.scatter([r[x] for r in kinked], [r[y] for r in kinked], s=70, facecolors="none",
-                   edgecolors="k", linewidths=1.0,
-                   label=f"kinks in $\\geq$ {100 * kink_fraction:.0f} % of the windows")
+    _ring_kinked(ax, [r for r in rows if r["status"] == 0], x, y, kink_fraction)
     for period, marker in ((2, "o"), (3, "^")):
         tx, ty = [], []
         for xv in xs:
@@ -95,6 +90,16 @@ def stability_diagram(rows: Sequence[Mapping], x: str = "frequency", y: str = "g
     _draw_single_particle(ax, model, lid_touch)
     _finish_diagram(ax, xe, ye, x, y, title)
     return fig
+
+
+def _ring_kinked(ax, points: Sequence[Mapping], x: str, y: str, threshold: float) -> None:
+    """Ring the points whose ``kink_fraction`` (fraction of the analysis windows with a kink,
+    analysis.detect_kinks) is at least ``threshold``; points without the value are not ringed."""
+    kinked = [p for p in points if np.nan_to_num(p.get("kink_fraction", np.nan)) >= threshold]
+    if kinked:
+        ax.scatter([p[x] for p in kinked], [p[y] for p in kinked], s=70, facecolors="none",
+                   edgecolors="k", linewidths=1.0,
+                   label=f"kinks in $\\geq$ {100 * threshold:.0f} % of the windows")
 
 
 def _draw_single_particle(ax, model: Mapping | None, lid_touch: Mapping | None,
@@ -199,17 +204,23 @@ def adaptive_points(result) -> list[dict]:
     Returns ``AdaptiveResult.points()`` entries (line values, the swept value, ``"class"`` =
     majority class, ``"flicker"``, ``"indices"``, ...) with ``"role"`` added: ``"flicker"``
     where extra seeds ran, else the ``adaptive_role`` of the primary seed's run (``"coarse"``,
-    ``"refine"``, ``"hint"`` or ``"end"``: the upper range end a staggered line ran late).
+    ``"refine"``, ``"hint"`` or ``"end"``: the upper range end a staggered line ran late); and
+    ``"kink_fraction"``: the mean over the point's successful runs of their fraction of analysis
+    windows with a kink (NaN where no run has the column, e.g. a table of a fake runner).
     """
     points = getattr(result, "points", None)
     if not callable(points) or not hasattr(result, "rows"):
         raise TypeError(f"adaptive_points(result={type(result).__name__}) is invalid: give the"
                         " AdaptiveResult of tg.adaptive_sweep (or AdaptiveResult.load(path)).")
-    role_of = {r["index"]: r.get("adaptive_role", "coarse") for r in result.rows}
+    rows = {r["index"]: r for r in result.rows}
     out = []
     for p in points():
-        role = "flicker" if p["flicker"] else role_of[p["indices"][0]]
-        out.append(dict(p, role=role))
+        first = rows[p["indices"][0]]
+        role = "flicker" if p["flicker"] else first.get("adaptive_role", "coarse")
+        kinks = [rows[i].get("kink_fraction", np.nan) for i in p["indices"]
+                 if rows[i]["status"] == 0]
+        kinks = [float(k) for k in kinks if np.isfinite(k)]
+        out.append(dict(p, role=role, kink_fraction=float(np.mean(kinks)) if kinks else np.nan))
     return out
 
 
@@ -286,7 +297,8 @@ def adaptive_stability_diagram(points: Sequence[Mapping], lattice: Mapping[str, 
                                edges: Mapping[int, Mapping] | None = None, x: str = "frequency",
                                y: str = "gamma", model: Mapping | None = None,
                                lid_touch: Mapping | None = None, title: str | None = None,
-                               figsize=(9.0, 5.0), dpi: float = 150):
+                               figsize=(9.0, 5.0), dpi: float = 150,
+                               kink_fraction: float = KINK_PRESENT):
     """The stability diagram of an adaptive sweep: the points run, the lattice left out, edges.
 
     Parameters
@@ -302,8 +314,9 @@ def adaptive_stability_diagram(points: Sequence[Mapping], lattice: Mapping[str, 
     edges : mapping or None
         ``{period: band_edges(result, x, period)}``; the ``lower_edge``/``upper_edge`` of each
         line with ``lower_error``/``upper_error`` as error bars (in units of ``y``).
-    model, lid_touch, title, figsize, dpi
-        As for ``stability_diagram``.
+    model, lid_touch, title, figsize, dpi, kink_fraction
+        As for ``stability_diagram``: points whose ``kink_fraction`` (``adaptive_points``) is at
+        least ``kink_fraction`` are ringed.
 
     Returns
     -------
@@ -320,6 +333,7 @@ def adaptive_stability_diagram(points: Sequence[Mapping], lattice: Mapping[str, 
     ax = fig.add_subplot(1, 1, 1)
     _shade_points(ax, points, x, y, xs, ys, xe, ye)
     _draw_lattice(ax, points, x, y, xs, ys)
+    _ring_kinked(ax, points, x, y, kink_fraction)
     cell = float(np.min(np.diff(xs))) if len(xs) > 1 else 1.0
     # Edges at +-0.3 cell and the single particle at -0.14 cell: apart from the run markers.
     _draw_edges(ax, edges or {}, 0.3 * cell)
