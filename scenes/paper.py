@@ -13,6 +13,12 @@ value, and the adaptive sweep missed some of them when replayed on the committed
 ``--full-grid`` runs both on their full grids. The two modes write different tables and the
 same PNG.
 
+The parts share their runs: every sweep copies a point that a table in the output folder
+already holds with the same config and analysis options (``reuse=``, taichi_grains/reuse.py:
+bit for bit the same run), so Fig. 4 runs 250 of its 312 points (its panels share the 70 Hz,
+N = 700 reference line, and Fig. 3's adaptive runs cover part of its wet lines) and the kink
+scan copies its seed-1 points from Figs. 3, 4 and the closure study's predictions.
+
 Resumable: a finished part is recorded in ``renders/paper_progress[_closure].json`` and skipped
 on a restart (``--force`` reruns everything; a Fig. 3 or 4 part finished in the other mode,
 adaptive or full grid, is run again); the sweeps inside Figs. 3 and 4 and the closure study

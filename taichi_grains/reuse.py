@@ -8,10 +8,10 @@ with the same analysis options (``transient``, ``criterion``, ``height_stride``,
 for bit. ``tg.sweep(..., reuse=[...])`` and ``tg.adaptive_sweep(..., reuse=[...])`` copy such
 points instead of running them.
 
-The paper's sweeps overlap a lot (docs/performance.md#reuse): Fig. 4 (a)'s wet line at 70 Hz,
-(b)'s N = 700, (c)'s St_c = 40 and (d)'s e_inf = 0.91 are one configuration (39 of the 312
-Fig. 4 runs); Fig. 3's lines at f >= 50 Hz, Gamma >= 10 are Fig. 4 (a)'s wet lines; the kink
-scan's seed 1 is Fig. 3's 70 Hz line.
+The paper's sweeps overlap a lot (docs/performance.md#reuse-and-batches): Fig. 4 (a)'s wet
+line at 70 Hz, (b)'s N = 700, (c)'s St_c = 40 and (d)'s e_inf = 0.91 are one configuration (39
+of the 312 Fig. 4 runs); Fig. 3's lines at f >= 50 Hz, Gamma >= 10 are Fig. 4 (a)'s wet lines;
+the kink scan's seed 1 is Fig. 3's 70 Hz line.
 
 A copied row keeps every column of the source row except ``wall_seconds``, which is 0.0: the
 time this table spent on the point (the source table keeps the run's time). Its series file is

@@ -977,7 +977,7 @@ BATCH_PER_CORE = 8
 (one system per task, block_dim = 1), but every chunk of frames ends with all threads waiting
 for the slowest system, so one system per core wastes the time the cheaper one waits. Measured
 on 2 cores (16 Fig. 4 (a) points, 1.5 s each, two rounds): 2 systems per batch 14.9 / 15.0 s,
-4: 14.0 / 13.9, 8: 12.9 / 12.8, 16: 12.3 / 12.1 (docs/performance.md#batches)."""
+4: 14.0 / 13.9, 8: 12.9 / 12.8, 16: 12.3 / 12.1 (docs/performance.md#reuse-and-batches)."""
 
 
 def default_batch_size() -> int:
