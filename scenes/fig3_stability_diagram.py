@@ -87,9 +87,9 @@ def gamma_lattice(gammas) -> dict:
     g = np.asarray(gammas, float)
     steps = np.diff(g)
     if g.size < 2 or np.any(steps <= 0) or not np.allclose(steps, steps[0], rtol=1e-9):
-        raise ConfigError(f"--gamma {[float(v) for v in g]} is invalid with --adaptive: the adaptive sweep"
-                          " runs on a lattice lo + k * step, so give two or more increasing,"
-                          " evenly spaced values, e.g. --gamma 5 7.5 10 12.5 15.")
+        raise ConfigError(f"--gamma {[float(v) for v in g]} is invalid with --adaptive: the"
+                          " adaptive sweep runs on a lattice lo + k * step, so give two or more"
+                          " increasing, evenly spaced values, e.g. --gamma 5 7.5 10 12.5 15.")
     return {"lo": float(g[0]), "hi": float(g[-1]), "resolution": float(steps[0])}
 
 

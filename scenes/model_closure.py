@@ -392,6 +392,7 @@ def write_report(md_path: str, scored, table, preds, meta) -> None:
              f"({'QUICK smoke test' if meta['quick'] else 'full length'}; "
              f"{meta['duration']:g} s per run, transient {meta['transient']:g} s, seeds "
              f"{meta['seeds']}, engine revision {meta['engine_revision']}; {meta['runs']} runs"
+             f" ({meta.get('copied', 0)} of them copied from another table, reuse=)"
              f" in {meta['run_seconds_2_cores']:.0f} s on 2 cores, this invocation"
              f" {meta['wall_seconds']:.0f} s). The paper: T~_dry = 0.061, T~_wet = "
              "0.039, ratio ≈ 1.56, dry fluctuating more, period 3 dry and wet, persistent "
@@ -482,9 +483,12 @@ def main(argv=None) -> int:
     compute = sum(r.get("wall_seconds", 0.0) for path in sweeps
                   for r in tg.SweepResult.load(path).rows)
     runs = sum(len(tg.SweepResult.load(path).rows) for path in sweeps)
+    # Points copied from another table (reuse=) took no time here: wall_seconds 0.
+    copied = sum(r.get("wall_seconds") == 0.0 for path in sweeps
+                 for r in tg.SweepResult.load(path).rows)
     meta = {"quick": args.quick, "duration": duration, "transient": transient,
             "seeds": seeds, "engine_revision": tg.config.ENGINE_REVISION,
-            "wall_seconds": time.perf_counter() - t0, "runs": runs,
+            "wall_seconds": time.perf_counter() - t0, "runs": runs, "copied": copied,
             "run_seconds_2_cores": compute}
     md = os.path.join(out_dir, "model_closure.md")
     write_report(md, scored, table, preds, meta)
