@@ -1046,7 +1046,7 @@ def adaptive_sweep(base_config: SimulationConfig, out: str | os.PathLike, *,
         raise _fail("transient", transient, "it must be None or a time >= 0 [s]",
                     "give e.g. transient=0.5")
     if batch_size is None:
-        batch_size = default_batch_size()
+        batch_size = default_batch_size(executor)
     if isinstance(batch_size, bool) or not isinstance(batch_size, int) or batch_size < 1:
         raise _fail("batch_size", batch_size, "it must be an integer >= 1 (systems per engine)",
                     "give e.g. batch_size=2, or None for sweep.default_batch_size()")

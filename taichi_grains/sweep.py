@@ -819,9 +819,10 @@ def sweep(base_config: SimulationConfig, out: str | os.PathLike, *, executor=Non
         ``executor.submit(run_batch, ...)`` (``ProcessPoolExecutor``, ``dask.distributed.Client``,
         ...) and results are written as they finish.
     batch_size : int or None
-        Most systems simulated together in one engine [-]; None: ``BATCH_PER_CORE`` x the
-        number of CPU cores. Points sharing a geometry are batched together, in grid order,
-        in batches of nearly equal size (``balanced_batches``).
+        Most systems simulated together in one engine [-]; None: ``default_batch_size()``
+        (``BATCH_PER_CORE`` x the CPU cores), or with an executor the number of CPU cores, so
+        the workers get more, smaller tasks. Points sharing a geometry are batched together, in
+        grid order, in batches of nearly equal size (``balanced_batches``).
     progress : bool, callable or None
         Show points done and the ETA on stderr (a tqdm bar, ``taichi_grains.progress``; None:
         when stderr is a terminal), or call ``progress(done, total, elapsed_s, eta_s)`` after
@@ -868,7 +869,7 @@ def sweep(base_config: SimulationConfig, out: str | os.PathLike, *, executor=Non
         raise ConfigError(f"sweep(transient={transient!r}) is invalid: give None or a time >= 0"
                           " [s].")
     if batch_size is None:
-        batch_size = default_batch_size()
+        batch_size = default_batch_size(executor)
     if not isinstance(batch_size, int) or batch_size < 1:
         raise ConfigError(f"sweep(batch_size={batch_size!r}) is invalid: it must be an integer"
                           " >= 1.")
@@ -980,9 +981,12 @@ on 2 cores (16 Fig. 4 (a) points, 1.5 s each, two rounds): 2 systems per batch 1
 4: 14.0 / 13.9, 8: 12.9 / 12.8, 16: 12.3 / 12.1 (docs/performance.md#reuse-and-batches)."""
 
 
-def default_batch_size() -> int:
-    """``BATCH_PER_CORE`` x the CPU cores [-]: ``sweep``'s and ``adaptive_sweep``'s default."""
-    return BATCH_PER_CORE * (os.cpu_count() or 1)
+def default_batch_size(executor=None) -> int:
+    """``sweep``'s and ``adaptive_sweep``'s default batch size [-]: ``BATCH_PER_CORE`` x the CPU
+    cores when the batches run here, the CPU cores when an executor runs them (its workers
+    share the batches out, so more tasks keep more of them busy)."""
+    cores = os.cpu_count() or 1
+    return cores if executor is not None else BATCH_PER_CORE * cores
 
 
 def balanced_batches(members: Sequence, batch_size: int) -> list[list]:

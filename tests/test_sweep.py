@@ -588,5 +588,6 @@ def test_balanced_batches_are_few_ordered_and_even(n, size):
 
 
 def test_default_batch_size_is_a_multiple_of_the_cores():
-    assert sweep_module.default_batch_size() == (sweep_module.BATCH_PER_CORE
-                                                 * (os.cpu_count() or 1))
+    cores = os.cpu_count() or 1
+    assert sweep_module.default_batch_size() == sweep_module.BATCH_PER_CORE * cores
+    assert sweep_module.default_batch_size(executor=object()) == cores  # tasks for the workers
