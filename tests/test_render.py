@@ -481,3 +481,11 @@ def test_threshold_panels_colour_a_law_alike_in_every_panel():
                         if lab.endswith("lower")})
     assert colours[0]["wet lower"] == colours[1]["wet lower"]
     assert colours[0]["dry lower"] != colours[0]["wet lower"]
+    # ... and the same marker; one legend below the panels, none inside them to cover points.
+    wet = [next(h for h, lab in zip(*ax.get_legend_handles_labels()) if lab == "wet lower")
+           for ax in fig.axes[:2]]
+    assert wet[0][0].get_marker() == wet[1][0].get_marker()
+    assert all(ax.get_legend() is None for ax in fig.axes)
+    assert len(fig.legends) == 1
+    assert {t.get_text() for t in fig.legends[0].get_texts()} == {
+        "dry lower", "dry upper", "wet lower", "wet upper"}

@@ -146,13 +146,15 @@ def threshold_panels(panels: Sequence[Mapping], ncols: int = 2, figsize=(9.0, 7.
     "step"}, ...]}``; ``lower``/``upper`` are NaN where no point had period 3, ``step`` is the
     Gamma grid step (drawn as the error bar: the true edge lies within half a step below).
     ``ylim`` is the simulated Gamma range; parameter values without period 3 are marked with an
-    x at its bottom.
+    x at its bottom. A series label has the same colour and marker in every panel, and one
+    legend below the panels names them (a legend inside a panel covered its points).
     """
     n = len(panels)
     nrows = max(1, math.ceil(n / ncols))
     fig = new_figure(figsize=figsize, dpi=dpi)
     axes = fig.subplots(nrows, ncols, squeeze=False).ravel()
-    markers = "os^Dv"
+    markers = "so^Dv"
+    order = list(dict.fromkeys(s["label"] for panel in panels for s in panel["series"]))
     for ax, panel in zip(axes, panels):
         for k, s in enumerate(panel["series"]):
             xv = np.asarray(s["x"], float)
@@ -161,10 +163,11 @@ def threshold_panels(panels: Sequence[Mapping], ncols: int = 2, figsize=(9.0, 7.
             err = 0.5 * float(s.get("step", 0.0) or 0.0)
             shift = (k - 0.5 * (len(panel["series"]) - 1)) * 0.01 * (np.ptp(xv) or 1.0)
             # The same colour for a law in every panel (dry orange, wet blue).
-            line = ax.errorbar(xv + shift, lo, yerr=err, marker=markers[k % len(markers)],
+            marker = markers[order.index(s["label"]) % len(markers)]
+            line = ax.errorbar(xv + shift, lo, yerr=err, marker=marker,
                                ls="-", capsize=2, label=f"{s['label']} lower",
                                color=SERIES_COLOURS.get(s["label"], f"C{k}"))
-            ax.errorbar(xv + shift, hi, yerr=err, marker=markers[k % len(markers)], ls=":",
+            ax.errorbar(xv + shift, hi, yerr=err, marker=marker, ls=":",
                         mfc="none", capsize=2, color=line[0].get_color(),
                         label=f"{s['label']} upper")
             ok = np.isfinite(lo) & np.isfinite(hi)
@@ -182,9 +185,19 @@ def threshold_panels(panels: Sequence[Mapping], ncols: int = 2, figsize=(9.0, 7.
         ax.set_title(panel["title"], fontsize=9)
         ax.set_xlabel(panel["xlabel"])
         ax.set_ylabel("$\\Gamma$ of period 3")
-        ax.legend(fontsize=6)
     for ax in axes[n:]:
         ax.set_visible(False)
+    entries: dict = {}
+    for ax in axes[:n]:
+        for handle, label in zip(*ax.get_legend_handles_labels()):
+            entries.setdefault(label, handle)
+    # One column per law (matplotlib fills legend columns first): its lower and upper edge,
+    # then its values without period 3.
+    wanted = [f"{lab}{end}" for lab in order for end in (" lower", " upper", ": no period 3")]
+    labels = [lab for lab in wanted if lab in entries]
+    if labels:
+        fig.legend([entries[lab] for lab in labels], labels, loc="outside lower center",
+                   ncol=len(order), fontsize=7, frameon=False)
     return fig
 
 
