@@ -1112,6 +1112,7 @@ def _run_locked(stem, meta, digest, grid, plan, configs, batch_size, progress, e
     finished = {r["index"]: plan.label(r) for r in rows}
 
     from .driver import _geometry_key
+    from .reuse import copy_finished
 
     while True:
         rounds, done = plan_rounds(plan, finished)
@@ -1119,14 +1120,6 @@ def _run_locked(stem, meta, digest, grid, plan, configs, batch_size, progress, e
             break
         number = len(rounds) - 1
         pending = [(i, role) for i, role in rounds[-1] if i not in finished]
-        copied = (sources.records([i for i, _ in pending], configs) if sources is not None
-                  else {})
-        groups: dict = {}
-        for i, role in pending:
-            if i not in copied:
-                groups.setdefault(_geometry_key(configs[i]), []).append((i, role))
-        batches = [b for members in groups.values()
-                   for b in balanced_batches(members, batch_size)]
         known = len(finished) + len(pending)
         with progress_bar(known, progress, unit="run", desc=f"adaptive round {number}",
                           initial=len(finished)) as bar:
@@ -1150,9 +1143,14 @@ def _run_locked(stem, meta, digest, grid, plan, configs, batch_size, progress, e
                 _write_tables(stem, meta, digest, rows)
                 bar.update_to(len(finished))
 
-            if copied:
-                finish([(i, role) for i, role in pending if i in copied],
-                       [copied[i] for i, _ in pending if i in copied])
+            # Points other tables ran (reuse=) are copied; the rest run, in batches.
+            left = copy_finished(sources, pending, lambda item: configs[item[0]], batch_size,
+                                 finish)
+            groups: dict = {}
+            for i, role in left:
+                groups.setdefault(_geometry_key(configs[i]), []).append((i, role))
+            batches = [b for members in groups.values()
+                       for b in balanced_batches(members, batch_size)]
             run_batches(batches, lambda batch: [configs[i] for i, _ in batch], runner,
                         task_options, executor, finish)
     return AdaptiveResult.load(stem)

@@ -20,9 +20,24 @@ written from the source's, so ``SweepResult.series`` works on it as on a run poi
 What counts as a source: each ``reuse`` entry is a sweep table (its stem, ``.npz`` or ``.csv``)
 or a folder, searched recursively for sweep tables (``*.npz``, and ``*.csv`` without an
 ``.npz``; files in ``.points`` folders and files that are not sweep tables, such as
-trajectories, are skipped). A source row is used only when its columns are exactly those a run
-gives now (a table written by an older version with other columns is not copied from) and its
-series file is present and holds the same config. Everything else runs.
+trajectories, are skipped). A source row is used only when
+
+* its columns are exactly those a run gives now (a table of an older version with other
+  columns is not copied from);
+* its series file is present and holds the same config (a table rewritten since the index
+  was built is not trusted);
+* it follows from that series with today's analysis code: the period class, its spectral fits
+  and the T~ statistics are recomputed from the stored z_cm(t) and T~(t), and the kink columns
+  too where the stored heights are the ones they come from (``height_stride = KINK_STRIDE``).
+  This catches a row written before a change of ``classify_period``'s defaults or of the
+  transient rule, which the engine revision does not cover. It costs ~60 ms per copy.
+
+Everything else runs. Copies are written through the sweep's own writer, ``batch_size`` at a
+time, so at most that many series are in memory.
+
+Not checked: the backend. The tables do not record it, and bitwise determinism holds on one
+backend (the CPU here); do not give a table computed on a GPU backend as a source for a CPU
+sweep, or the other way round.
 
 This module imports no Taichi.
 """
@@ -30,13 +45,16 @@ This module imports no Taichi.
 from __future__ import annotations
 
 import glob
+import math
 import os
-from collections.abc import Mapping, Sequence
+import zipfile
+import zlib
+from collections.abc import Callable, Mapping, Sequence
 
 from .config import ENGINE_REVISION, SimulationConfig
 from .errors import ConfigError
 
-__all__ = ["ReuseIndex", "reuse_index"]
+__all__ = ["ReuseIndex", "copy_finished", "reuse_index"]
 
 # Options that change a row or a series (the adaptive options only change which points run).
 ANALYSIS_OPTIONS = ("transient", "criterion", "height_stride", "n_compartments")
@@ -66,7 +84,8 @@ def _table_stems(entry) -> list[str]:
     if os.path.isdir(path):
         found = set()
         for ext in ("npz", "csv"):
-            for name in glob.glob(os.path.join(path, "**", f"*.{ext}"), recursive=True):
+            pattern = os.path.join(glob.escape(path), "**", f"*.{ext}")
+            for name in glob.glob(pattern, recursive=True):
                 if any(part.endswith(".points") for part in name.split(os.sep)):
                     continue
                 found.add(_stem(name))
@@ -82,51 +101,124 @@ def _table_stems(entry) -> list[str]:
 class ReuseIndex:
     """Finished points of other sweep tables, by config, that a new sweep may copy.
 
-    Built by ``reuse_index``. ``records(indices, configs)`` gives the copied records of the
-    points it can serve; ``copied`` counts them over the index's life.
+    Built by ``reuse_index``. ``holds(config)`` says whether it may serve a point (no file
+    read); ``record(config)`` reads and checks one copy; ``copied`` counts the copies handed
+    out over the index's life. ``copy_finished`` drives both for a sweep.
     """
 
-    def __init__(self, points: Mapping[str, tuple], columns: frozenset):
+    def __init__(self, points: Mapping[str, tuple], columns: frozenset, options: Mapping):
         self._points = dict(points)  # config JSON -> (stem, index in that table, row)
         self._columns = columns
-        self._tables: dict = {}
+        self._options = dict(options)
         self.copied = 0
 
     def __len__(self) -> int:
         return len(self._points)
 
-    def _series(self, stem: str, index: int):
-        from .sweep import SweepResult
-
-        if stem not in self._tables:
-            self._tables[stem] = SweepResult.load(stem)
-        try:
-            return self._tables[stem].series(index)
-        except ConfigError:  # no series file (a table kept as its CSV), or another config's
-            return None
+    def holds(self, config: SimulationConfig) -> bool:
+        """Whether some source table has finished a point with ``config`` (no file read)."""
+        return config.to_json() in self._points
 
     def record(self, config: SimulationConfig) -> dict | None:
-        """``{"row": ..., "series": ...}`` of a finished point with ``config``, or None."""
-        hit = self._points.get(config.to_json())
+        """``{"row": ..., "series": ...}`` of a finished point with ``config``, or None when
+        there is none, its series file is missing or unreadable, holds another config (the
+        table was rewritten since the index was built), or the row does not follow from the
+        series with today's analysis code (``_consistent``)."""
+        import numpy as np
+
+        from .sweep import _series_path
+
+        key = config.to_json()
+        hit = self._points.get(key)
         if hit is None:
             return None
         stem, index, row = hit
-        series = self._series(stem, index)
-        if series is None:
+        try:
+            with np.load(_series_path(stem, index), allow_pickle=False) as data:
+                series = {k: data[k] for k in data.files}
+            stored = SimulationConfig.from_json(str(series.pop("config_json")))
+        except (OSError, ValueError, KeyError, EOFError, ConfigError, zipfile.BadZipFile,
+                zlib.error):
+            return None
+        if stored != config:
             return None
         data = {k: v for k, v in row.items() if k in self._columns}
+        if not _consistent(config, data, series, self._options):
+            return None
         data["wall_seconds"] = 0.0
+        self.copied += 1
         return {"row": data, "series": series}
 
-    def records(self, indices: Sequence[int], configs) -> dict[int, dict]:
-        """``{index: record}`` for the points of ``indices`` (``configs[index]``) found here."""
-        out = {}
-        for i in indices:
-            rec = self.record(configs[i])
-            if rec is not None:
-                out[i] = rec
-        self.copied += len(out)
-        return out
+
+def copy_finished(sources: ReuseIndex | None, items: Sequence, config_of: Callable,
+                  chunk: int, finish: Callable) -> list:
+    """Copy what ``sources`` holds of ``items`` (``config_of(item)`` is an item's config),
+    ``chunk`` points at a time through ``finish(items, records)`` (the sweep's own writer, so
+    the table is rewritten after each chunk and at most ``chunk`` series are in memory).
+    Returns the items left to run, in order: those no source holds, and those whose copy
+    failed its checks (``ReuseIndex.record``)."""
+    if sources is None:
+        return list(items)
+    wanted = [item for item in items if sources.holds(config_of(item))]
+    failed = []
+    for start in range(0, len(wanted), max(1, int(chunk))):
+        done = []
+        for item in wanted[start:start + chunk]:
+            rec = sources.record(config_of(item))
+            if rec is None:
+                failed.append(item)
+            else:
+                done.append((item, rec))
+        if done:
+            finish([item for item, _ in done], [rec for _, rec in done])
+    copied = {id(item) for item in wanted} - {id(item) for item in failed}
+    return [item for item in items if id(item) not in copied]
+
+
+def _same(a, b) -> bool:
+    if isinstance(a, float) and isinstance(b, float) and math.isnan(a) and math.isnan(b):
+        return True
+    return a == b
+
+
+def _consistent(config: SimulationConfig, row: Mapping, series: Mapping,
+                options: Mapping) -> bool:
+    """Does ``row`` follow from ``series`` with the analysis code of today? The period class,
+    its spectral fits and the T~ statistics are recomputed from the stored z_cm(t) and T~(t)
+    (``sweep._reduce_point``), and so are the kink columns where the stored heights are the
+    ones they are computed from (``height_stride == KINK_STRIDE``). A row written by an older
+    analysis (another ``classify_period`` default, another transient rule) is not copied."""
+    from .sweep import KINK_STRIDE, _reduce_point
+
+    if "zcm" not in series or "T_rescaled" not in series:
+        return False
+    heights = series.get("compartment_height")
+    frames = series.get("compartment_frames")
+    shared = options.get("height_stride") == KINK_STRIDE and heights is not None
+    info = {"status": row["status"], "message": row["message"], "frames": row["n_frames"],
+            "steps": row["steps"]}
+    again = _reduce_point(config, info, series["zcm"], series["T_rescaled"], heights, frames,
+                          options.get("transient"), dict(options.get("criterion") or {}),
+                          heights if shared else None, frames if shared else None)["row"]
+    return all(_same(row[k], again[k]) for k in again
+               if shared or not k.startswith("kink_"))
+
+
+def _read_source(stem: str):
+    """``(meta, grid, base config, options, revision, rows)`` of a sweep table; raises
+    ``ConfigError`` (a damaged table, one from another version) or ``OSError``."""
+    from .sweep import _read_table
+
+    meta, rows = _read_table(stem)
+    try:
+        grid = {k: v for k, v in meta["grid"]}
+        base = SimulationConfig.from_dict(meta["base_config"])
+        options = dict(meta["options"])
+    except (KeyError, TypeError, ValueError, AttributeError) as err:
+        raise ConfigError(f"{stem}: its stored config, grid or options cannot be read"
+                          f" ({type(err).__name__}: {err})") from None
+    return grid, base, {k: options.get(k) for k in ANALYSIS_OPTIONS}, \
+        meta.get("engine_revision"), rows
 
 
 def reuse_index(reuse, options: Mapping, exclude: str | None = None) -> ReuseIndex | None:
@@ -136,10 +228,12 @@ def reuse_index(reuse, options: Mapping, exclude: str | None = None) -> ReuseInd
     ``reuse``: a path or a sequence of paths (sweep-table stems or folders, see the module
     docstring). ``exclude``: the stem of the sweep being run (its own rows resume instead).
     A source table must have the same engine revision and the same analysis options; its
-    other tables are left alone. The first table (in sorted path order) holding a config wins;
-    every copy of a config is the same run, so which one is copied does not matter.
+    other tables are left alone. A table named directly that cannot be read is a
+    ``ConfigError``; in a folder such files are skipped. The first table (in sorted path order)
+    holding a config wins; every copy of a config is the same run, so which one is copied does
+    not matter.
     """
-    from .sweep import _point_values, _read_table, _stem
+    from .sweep import _point_values, _stem
 
     if reuse is None:
         return None
@@ -152,30 +246,31 @@ def reuse_index(reuse, options: Mapping, exclude: str | None = None) -> ReuseInd
                               " or a list of paths (sweep-table stems or folders), or None.")
     wanted = {k: options.get(k) for k in ANALYSIS_OPTIONS}
     columns = _run_columns(wanted.get("criterion") or {})
-    skip = _stem(exclude) if exclude is not None else None
+    skip = os.path.realpath(_stem(exclude)) if exclude is not None else None
     points: dict = {}
     for entry in entries:
         explicit = not os.path.isdir(os.fspath(entry))
         for stem in _table_stems(entry):
-            if skip is not None and os.path.abspath(stem) == os.path.abspath(skip):
+            if skip is not None and os.path.realpath(stem) == skip:
                 continue
             try:
-                meta, rows = _read_table(stem)
-                grid = {k: v for k, v in meta["grid"]}
-                base = meta["base_config"]
-                theirs = {k: meta["options"].get(k) for k in ANALYSIS_OPTIONS}
-                revision = meta.get("engine_revision")
-            except (ConfigError, KeyError, TypeError, ValueError):
-                if explicit:
-                    raise
-                continue  # a folder's .npz that is not a sweep table (a trajectory, ...)
-            if revision != ENGINE_REVISION or theirs != wanted:
-                continue
-            base_config = SimulationConfig.from_dict(base)
-            for row in rows:
-                if set(row) - set(_PLACE_COLUMNS) - set(grid) != columns:
+                grid, base, theirs, revision, rows = _read_source(stem)
+                if revision != ENGINE_REVISION or theirs != wanted:
                     continue
-                values = _point_values(grid, int(row["index"]))
-                key = base_config.replace(**values).to_json()
-                points.setdefault(key, (stem, int(row["index"]), row))
-    return ReuseIndex(points, columns)
+                found = []
+                for row in rows:
+                    if set(row) - set(_PLACE_COLUMNS) - set(grid) != columns:
+                        continue
+                    index = int(row["index"])
+                    found.append((base.replace(**_point_values(grid, index)).to_json(),
+                                  (stem, index, row)))
+            except (ConfigError, OSError, KeyError, TypeError, ValueError, IndexError) as err:
+                if explicit:
+                    raise ConfigError(f"reuse={os.fspath(entry)!r} is invalid: {stem} is not a"
+                                      f" readable sweep table ({err}). Give the stem of a"
+                                      " finished tg.sweep table, or leave it out of reuse=.")\
+                        from None
+                continue  # a folder's file that is not a sweep table (a trajectory, ...)
+            for key, hit in found:
+                points.setdefault(key, hit)
+    return ReuseIndex(points, columns, wanted)

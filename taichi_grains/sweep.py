@@ -938,16 +938,8 @@ def _run_locked(stem, meta, digest, grid, configs, n_points, batch_size, progres
     exists, rows = _resumed_rows(stem, meta, "sweep")
     finished = {r["index"] for r in rows}
     pending = [i for i in range(n_points) if i not in finished]
-    copied = sources.records(pending, configs) if sources is not None else {}
-    pending = [i for i in pending if i not in copied]
-
-    # Batches: grid order, grouped by geometry (one engine per geometry).
     from .driver import _geometry_key
-
-    groups: dict = {}
-    for i in pending:
-        groups.setdefault(_geometry_key(configs[i]), []).append(i)
-    batches = [b for members in groups.values() for b in balanced_batches(members, batch_size)]
+    from .reuse import copy_finished
 
     with progress_bar(n_points, progress, unit="point", desc="sweep",
                       initial=len(rows)) as bar:
@@ -964,10 +956,16 @@ def _run_locked(stem, meta, digest, grid, configs, n_points, batch_size, progres
             _write_tables(stem, meta, digest, rows)
             bar.update_to(len(rows))
 
-        if copied:
-            finish(list(copied), list(copied.values()))
-        elif not exists:
+        if not exists:
             _write_tables(stem, meta, digest, rows)
+        # Points other tables ran (reuse=) first, then batches in grid order, grouped by
+        # geometry (one engine per geometry).
+        pending = copy_finished(sources, pending, configs.__getitem__, batch_size, finish)
+        groups: dict = {}
+        for i in pending:
+            groups.setdefault(_geometry_key(configs[i]), []).append(i)
+        batches = [b for members in groups.values()
+                   for b in balanced_batches(members, batch_size)]
         run_batches(batches, lambda batch: [configs[i] for i in batch], run_batch,
                     task_options, executor, finish)
     return SweepResult.load(stem)

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 import taichi_grains as tg
-from taichi_grains.sweep import TIMING_COLUMNS, SweepResult, _reduce_point
+from taichi_grains.sweep import TIMING_COLUMNS, _reduce_point
 
 D = 0.8e-3
 BASE = tg.SimulationConfig(n_particles=60, width=40 * D, duration=0.3)
@@ -93,36 +93,41 @@ def test_bad_reuse_paths_are_refused(tmp_path):
 
 
 # ----------------------------------------------------------------------------- adaptive
-def _row(period: int) -> dict:
-    """A row with exactly the columns of a real run (a failed empty run's keys), period set."""
-    empty = np.zeros(0)
-    row = _reduce_point(BASE, {"status": 1, "message": "fake", "frames": 0, "steps": 0},
-                        empty, empty, None, None, None, {"max_period": 4})["row"]
-    row.update(status=0, period=period, wall_seconds=1.0)
-    return row
+LONG = BASE.replace(duration=2.0)  # synthetic runs only: long enough to classify period 3
 
 
-def _truth(c) -> int:
-    return 3 if 20.0 <= c.gamma <= 25.0 else 1
+def _synthetic_record(c, transient, criterion) -> dict:
+    """What sweep.run_batch would give for a synthetic z_cm(t) (no simulation): a drive-frequency
+    oscillation, with an f_d/3 component where Gamma is 20-25 (a period-3 band), reduced by the
+    sweep's own _reduce_point, so the row follows from the series as a real one does."""
+    t = np.arange(c.n_frames) * c.frame_interval
+    third = 0.5 if 20.0 <= c.gamma <= 25.0 else 0.0
+    zcm = 1e-3 * (np.cos(2 * np.pi * c.frequency * t)
+                  + third * np.cos(2 * np.pi * c.frequency / 3 * t))
+    tt = np.full(c.n_frames, 0.1 + 0.01 * c.gamma)
+    info = {"status": 0, "message": "", "frames": c.n_frames, "steps": 0}
+    rec = _reduce_point(c, info, zcm, tt, None, None, transient, dict(criterion))
+    rec["row"]["wall_seconds"] = 1.0
+    return rec
 
 
 def test_adaptive_sweep_copies_and_keeps_its_rounds(tmp_path):
     calls = []
 
-    def runner(configs, **_):
+    def runner(configs, transient=None, criterion=None, **_):
         calls.extend(configs)
-        return [{"row": _row(_truth(c)), "series": {"zcm": np.array([c.gamma])}}
-                for c in configs]
+        return [_synthetic_record(c, transient, criterion) for c in configs]
 
     args = dict(lo=10.0, hi=40.0, resolution=2.5, frequency=[50.0, 70.0], progress=False,
                 transient=0.1, flicker_seeds=())
-    first = tg.adaptive_sweep(BASE, tmp_path / "first", runner=runner, **args)
+    first = tg.adaptive_sweep(LONG, tmp_path / "first", runner=runner, **args)
     n_first = len(calls)
+    assert n_first > 6  # the coarse grid and some refinement: more than one round to copy
 
     def refuse(configs, **_):
         raise AssertionError(f"ran {len(configs)} configs that the first table holds")
 
-    second = tg.adaptive_sweep(BASE, tmp_path / "second", runner=refuse, reuse=tmp_path / "first",
+    second = tg.adaptive_sweep(LONG, tmp_path / "second", runner=refuse, reuse=tmp_path / "first",
                                **args)
     assert n_first == len(first.rows) == len(second.rows)
     for a, b in zip(first.rows, second.rows):
@@ -130,12 +135,65 @@ def test_adaptive_sweep_copies_and_keeps_its_rounds(tmp_path):
         assert a["adaptive_round"] == b["adaptive_round"] and b["wall_seconds"] == 0.0
         np.testing.assert_array_equal(first.series(a["index"])["zcm"],
                                       second.series(b["index"])["zcm"])
+
     # A row whose columns are not a run's (an older table's) is never copied.
     def short(configs, **_):
-        return [{"row": {"status": 0, "period": _truth(c)}, "series": {}} for c in configs]
+        return [{"row": {"status": 0, "period": 1}, "series": {}} for c in configs]
 
-    tg.adaptive_sweep(BASE, tmp_path / "old", runner=short, **args)
+    tg.adaptive_sweep(LONG, tmp_path / "old" / "t", runner=short, **args)
     calls.clear()
-    tg.adaptive_sweep(BASE, tmp_path / "third", runner=runner, reuse=tmp_path / "old", **args)
+    tg.adaptive_sweep(LONG, tmp_path / "third", runner=runner, reuse=tmp_path / "old", **args)
     assert len(calls) == n_first
-    assert SweepResult.load(tmp_path / "third").complete is False  # adaptive: a part of the grid
+
+
+def test_a_copy_must_follow_from_its_series_and_hold_the_same_config(tmp_path):
+    """Rows that today's analysis would not give from their stored series (an older analysis)
+    are run again, and so is a point whose series file now holds another config (the source
+    was rewritten after the index was built) or is missing (a table kept as its CSV)."""
+    from taichi_grains.reuse import reuse_index
+    from taichi_grains.sweep import _series_path
+
+    def runner(configs, transient=None, criterion=None, **_):
+        return [_synthetic_record(c, transient, criterion) for c in configs]
+
+    args = dict(lo=10.0, hi=40.0, resolution=2.5, frequency=[50.0], progress=False,
+                transient=0.1, flicker_seeds=())
+    src = tg.adaptive_sweep(LONG, tmp_path / "src", runner=runner, **args)
+    options = {"transient": 0.1, "criterion": {"max_period": 4}, "height_stride": None,
+               "n_compartments": 50}
+    rows = sorted(src.rows, key=lambda r: r["index"])
+    configs = {r["index"]: src.config(r["index"]) for r in rows}
+    index = reuse_index(tmp_path / "src", options)
+    first, second, third = (configs[r["index"]] for r in rows[:3])
+    assert index.record(first) is not None  # a faithful copy
+    # The stored T~ mean no longer follows from the series (as after an analysis change).
+    index._points[first.to_json()][2]["T_mean"] += 1e-9
+    assert index.record(first) is None
+    # The series file of another point put in place of this one's.
+    a, b = _series_path(src.path, rows[1]["index"]), _series_path(src.path, rows[2]["index"])
+    with open(b, "rb") as handle:
+        other = handle.read()
+    with open(a, "wb") as handle:
+        handle.write(other)
+    assert index.record(second) is None
+    # No series file at all.
+    import os
+
+    os.remove(b)
+    assert index.record(third) is None
+    assert index.copied == 1
+
+
+def test_a_folder_with_junk_is_searched_around_it(tmp_path):
+    from taichi_grains.reuse import reuse_index
+
+    (tmp_path / "dir.csv").mkdir()  # a folder that looks like a table
+    np.savez(tmp_path / "trajectory.npz", a=np.zeros(3))  # not a sweep table
+    (tmp_path / "broken.npz").write_bytes(b"PK\x03\x04 truncated")
+    (tmp_path / "runs[1]").mkdir()  # glob characters in a folder name
+    options = {"transient": 0.1, "criterion": {"max_period": 4}, "height_stride": None,
+               "n_compartments": 50}
+    assert len(reuse_index(tmp_path, options)) == 0
+    assert len(reuse_index(tmp_path / "runs[1]", options)) == 0
+    with pytest.raises(tg.ConfigError, match=r"reuse=.*broken.*not a readable sweep table"):
+        reuse_index(tmp_path / "broken", options)
