@@ -478,14 +478,12 @@ def main(argv=None) -> int:
         for closure in chosen:
             preds.append(predict(data_dir, closure, base, args.quick, reuse_from(args, out_dir)))
     # Engine time of every run made (each sweep row's share of its batch), also when resumed.
-    sweeps = [os.path.join(data_dir, f) for f in sorted(os.listdir(data_dir))
-              if f.endswith(".npz")]
-    compute = sum(r.get("wall_seconds", 0.0) for path in sweeps
-                  for r in tg.SweepResult.load(path).rows)
-    runs = sum(len(tg.SweepResult.load(path).rows) for path in sweeps)
+    rows = [r for f in sorted(os.listdir(data_dir)) if f.endswith(".npz")
+            for r in tg.SweepResult.load(os.path.join(data_dir, f)).rows]
+    compute = sum(r.get("wall_seconds", 0.0) for r in rows)
+    runs = len(rows)
     # Points copied from another table (reuse=) took no time here: wall_seconds 0.
-    copied = sum(r.get("wall_seconds") == 0.0 for path in sweeps
-                 for r in tg.SweepResult.load(path).rows)
+    copied = sum(r.get("wall_seconds") == 0.0 for r in rows)
     meta = {"quick": args.quick, "duration": duration, "transient": transient,
             "seeds": seeds, "engine_revision": tg.config.ENGINE_REVISION,
             "wall_seconds": time.perf_counter() - t0, "runs": runs, "copied": copied,

@@ -112,8 +112,8 @@ from .sweep import (
     _stem,
     _write_series,
     _write_tables,
-    balanced_batches,
     default_batch_size,
+    geometry_batches,
     run_batch,
     run_batches,
 )
@@ -1111,7 +1111,6 @@ def _run_locked(stem, meta, digest, grid, plan, configs, batch_size, progress, e
         _write_tables(stem, meta, digest, rows)
     finished = {r["index"]: plan.label(r) for r in rows}
 
-    from .driver import _geometry_key
     from .reuse import copy_finished
 
     while True:
@@ -1146,11 +1145,7 @@ def _run_locked(stem, meta, digest, grid, plan, configs, batch_size, progress, e
             # Points other tables ran (reuse=) are copied; the rest run, in batches.
             left = copy_finished(sources, pending, lambda item: configs[item[0]], batch_size,
                                  finish)
-            groups: dict = {}
-            for i, role in left:
-                groups.setdefault(_geometry_key(configs[i]), []).append((i, role))
-            batches = [b for members in groups.values()
-                       for b in balanced_batches(members, batch_size)]
+            batches = geometry_batches(left, lambda item: configs[item[0]], batch_size)
             run_batches(batches, lambda batch: [configs[i] for i, _ in batch], runner,
                         task_options, executor, finish)
     return AdaptiveResult.load(stem)

@@ -47,8 +47,6 @@ from __future__ import annotations
 import glob
 import math
 import os
-import zipfile
-import zlib
 from collections.abc import Callable, Mapping, Sequence
 
 from .config import ENGINE_REVISION, SimulationConfig
@@ -124,23 +122,15 @@ class ReuseIndex:
         there is none, its series file is missing or unreadable, holds another config (the
         table was rewritten since the index was built), or the row does not follow from the
         series with today's analysis code (``_consistent``)."""
-        import numpy as np
+        from .sweep import read_series
 
-        from .sweep import _series_path
-
-        key = config.to_json()
-        hit = self._points.get(key)
+        hit = self._points.get(config.to_json())
         if hit is None:
             return None
         stem, index, row = hit
         try:
-            with np.load(_series_path(stem, index), allow_pickle=False) as data:
-                series = {k: data[k] for k in data.files}
-            stored = SimulationConfig.from_json(str(series.pop("config_json")))
-        except (OSError, ValueError, KeyError, EOFError, ConfigError, zipfile.BadZipFile,
-                zlib.error):
-            return None
-        if stored != config:
+            series = read_series(stem, index, config)
+        except ConfigError:
             return None
         data = {k: v for k, v in row.items() if k in self._columns}
         if not _consistent(config, data, series, self._options):
@@ -157,22 +147,21 @@ def copy_finished(sources: ReuseIndex | None, items: Sequence, config_of: Callab
     the table is rewritten after each chunk and at most ``chunk`` series are in memory).
     Returns the items left to run, in order: those no source holds, and those whose copy
     failed its checks (``ReuseIndex.record``)."""
+    items = list(items)
     if sources is None:
-        return list(items)
-    wanted = [item for item in items if sources.holds(config_of(item))]
-    failed = []
+        return items
+    wanted = [k for k, item in enumerate(items) if sources.holds(config_of(item))]
+    copied: set = set()
     for start in range(0, len(wanted), max(1, int(chunk))):
         done = []
-        for item in wanted[start:start + chunk]:
-            rec = sources.record(config_of(item))
-            if rec is None:
-                failed.append(item)
-            else:
-                done.append((item, rec))
+        for k in wanted[start:start + chunk]:
+            rec = sources.record(config_of(items[k]))
+            if rec is not None:
+                done.append((k, rec))
         if done:
-            finish([item for item, _ in done], [rec for _, rec in done])
-    copied = {id(item) for item in wanted} - {id(item) for item in failed}
-    return [item for item in items if id(item) not in copied]
+            finish([items[k] for k, _ in done], [rec for _, rec in done])
+            copied.update(k for k, _ in done)
+    return [item for k, item in enumerate(items) if k not in copied]
 
 
 def _same(a, b) -> bool:
@@ -205,8 +194,8 @@ def _consistent(config: SimulationConfig, row: Mapping, series: Mapping,
 
 
 def _read_source(stem: str):
-    """``(meta, grid, base config, options, revision, rows)`` of a sweep table; raises
-    ``ConfigError`` (a damaged table, one from another version) or ``OSError``."""
+    """``(grid, base config, analysis options, engine revision, rows)`` of a sweep table;
+    raises ``ConfigError`` (a damaged table, one from another version) or ``OSError``."""
     from .sweep import _read_table
 
     meta, rows = _read_table(stem)

@@ -390,35 +390,7 @@ class SweepResult:
         if not isinstance(index, (int, np.integer)) or not 0 <= int(index) < self.n_points:
             raise ConfigError(f"{self.path}: point index {index!r} is invalid: this sweep has"
                               f" points 0..{self.n_points - 1}.")
-        index = int(index)
-        path = _series_path(self.path, index)
-        if not os.path.exists(path):
-            raise ConfigError(f"{path}: no series for point {index} of the sweep {self.path}"
-                              " (not finished yet, or the .points folder was moved): rerun the"
-                              " sweep with the same arguments to compute it.")
-        try:
-            with np.load(path, allow_pickle=False) as data:
-                arrays = {k: data[k] for k in data.files}
-        except (OSError, ValueError, EOFError, zipfile.BadZipFile, zlib.error) as err:
-            raise ConfigError(f"{path}: cannot read the series of point {index} ({err}): the"
-                              " file is truncated or not a sweep point file. Delete it and rerun"
-                              " the sweep to recompute the point.") from None
-        if "config_json" not in arrays:
-            raise ConfigError(f"{path}: not a sweep point file (no config_json): delete it and"
-                              " rerun the sweep to recompute the point.")
-        expected = self.config(index)
-        try:
-            stored = SimulationConfig.from_json(str(arrays.pop("config_json")))
-        except (ConfigError, TypeError, KeyError, ValueError) as err:
-            stored, why = None, f"its config cannot be read ({err})"
-        else:
-            why = _config_changes(stored.to_dict(), expected.to_dict())
-        if stored != expected:
-            raise ConfigError(
-                f"{path} holds the series of a different config than point {index} of the table"
-                f" {self.path}.npz: {why or 'the configs differ'}. Another sweep wrote into this"
-                " .points folder (two grids into one out?). Rerun the sweep into a new out path.")
-        return arrays
+        return read_series(self.path, int(index), self.config(int(index)))
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> SweepResult:
@@ -442,6 +414,39 @@ class SweepResult:
                               f" ({type(err).__name__}: {err}); expected a table written by"
                               " tg.sweep.") from None
         return cls(stem, base, grid, options, rows)
+
+
+def read_series(stem: str, index: int, expected: SimulationConfig) -> dict:
+    """The series arrays of point ``index`` of the table ``stem``, whose config must be
+    ``expected`` (``SweepResult.series``, and ``reuse`` for the copies it makes). A missing,
+    unreadable or foreign point file is a ``ConfigError`` that says so."""
+    path = _series_path(stem, index)
+    if not os.path.exists(path):
+        raise ConfigError(f"{path}: no series for point {index} of the sweep {stem}"
+                          " (not finished yet, or the .points folder was moved): rerun the"
+                          " sweep with the same arguments to compute it.")
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            arrays = {k: data[k] for k in data.files}
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile, zlib.error) as err:
+        raise ConfigError(f"{path}: cannot read the series of point {index} ({err}): the"
+                          " file is truncated or not a sweep point file. Delete it and rerun"
+                          " the sweep to recompute the point.") from None
+    if "config_json" not in arrays:
+        raise ConfigError(f"{path}: not a sweep point file (no config_json): delete it and"
+                          " rerun the sweep to recompute the point.")
+    try:
+        stored = SimulationConfig.from_json(str(arrays.pop("config_json")))
+    except (ConfigError, TypeError, KeyError, ValueError) as err:
+        stored, why = None, f"its config cannot be read ({err})"
+    else:
+        why = _config_changes(stored.to_dict(), expected.to_dict())
+    if stored != expected:
+        raise ConfigError(
+            f"{path} holds the series of a different config than point {index} of the table"
+            f" {stem}.npz: {why or 'the configs differ'}. Another sweep wrote into this"
+            " .points folder (two grids into one out?). Rerun the sweep into a new out path.")
+    return arrays
 
 
 class _MissingTable(ConfigError, FileNotFoundError):
@@ -938,7 +943,6 @@ def _run_locked(stem, meta, digest, grid, configs, n_points, batch_size, progres
     exists, rows = _resumed_rows(stem, meta, "sweep")
     finished = {r["index"] for r in rows}
     pending = [i for i in range(n_points) if i not in finished]
-    from .driver import _geometry_key
     from .reuse import copy_finished
 
     with progress_bar(n_points, progress, unit="point", desc="sweep",
@@ -961,11 +965,7 @@ def _run_locked(stem, meta, digest, grid, configs, n_points, batch_size, progres
         # Points other tables ran (reuse=) first, then batches in grid order, grouped by
         # geometry (one engine per geometry).
         pending = copy_finished(sources, pending, configs.__getitem__, batch_size, finish)
-        groups: dict = {}
-        for i in pending:
-            groups.setdefault(_geometry_key(configs[i]), []).append(i)
-        batches = [b for members in groups.values()
-                   for b in balanced_batches(members, batch_size)]
+        batches = geometry_batches(pending, configs.__getitem__, batch_size)
         run_batches(batches, lambda batch: [configs[i] for i in batch], run_batch,
                     task_options, executor, finish)
     return SweepResult.load(stem)
@@ -1002,6 +1002,17 @@ def balanced_batches(members: Sequence, batch_size: int) -> list[list]:
         out.append(members[start:start + size])
         start += size
     return out
+
+
+def geometry_batches(items: Sequence, config_of: Callable, batch_size: int) -> list[list]:
+    """``items`` grouped by geometry (one engine per geometry: ``driver._geometry_key`` of
+    ``config_of(item)``), in order, each group cut by ``balanced_batches``."""
+    from .driver import _geometry_key
+
+    groups: dict = {}
+    for item in items:
+        groups.setdefault(_geometry_key(config_of(item)), []).append(item)
+    return [b for members in groups.values() for b in balanced_batches(members, batch_size)]
 
 
 def run_batches(batches, configs_of: Callable, runner: Callable, options: Mapping, executor,
