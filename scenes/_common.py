@@ -65,9 +65,25 @@ def add_reuse_argument(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-reuse", action="store_true", help=REUSE_HELP)
 
 
+def add_seed_argument(p: argparse.ArgumentParser) -> None:
+    """``--seed``: the realisation of every point of a sweep scene (default 1, the committed
+    figures'); another seed writes its tables and figure under a ``_seed<n>`` suffix."""
+    p.add_argument("--seed", type=int, default=1,
+                   help="placement seed of every point (default 1); another seed adds the"
+                        " suffix _seed<n> to the output names, so seed 1's tables stay")
+
+
+def seed_suffix(seed: int) -> str:
+    """The output-name suffix of ``--seed``: empty for seed 1, else ``_seed<n>``."""
+    return "" if seed == 1 else f"_seed{seed}"
+
+
 def reuse_from(args, out_dir: str):
-    """The ``reuse=`` of a scene's sweeps: its output folder, or None with ``--no-reuse``."""
-    return None if getattr(args, "no_reuse", False) else out_dir
+    """The ``reuse=`` of a scene's sweeps: its output folder, or None with ``--no-reuse`` or
+    while the folder does not exist yet (a new folder holds nothing to copy)."""
+    if getattr(args, "no_reuse", False) or not os.path.isdir(out_dir):
+        return None
+    return out_dir
 
 
 def parser(description: str, default_seeds=(1,)) -> argparse.ArgumentParser:

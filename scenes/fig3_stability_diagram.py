@@ -30,10 +30,11 @@ keeps the full grid's name. With ``--quick``: f = 40, 70 Hz on the full Gamma la
 Outputs (in ``--out``, default ``renders/``, ``renders/quick/`` with ``--quick``):
 ``fig3_stability[_quick].csv/.npz`` (the sweep
 table; rerunning resumes it), ``..._single_particle.npz`` and ``fig3_stability[_quick].png``;
-``--model closure`` adds ``_closure``.
+``--model closure`` adds ``_closure``; ``--seed N`` runs every point with placement seed N
+instead of 1 and adds ``_seed<N>`` (the committed seed-1 tables stay).
 
     python scenes/fig3_stability_diagram.py [--quick] [--adaptive] [--out DIR] [--batch-size B]
-                                            [--dask SCHEDULER_ADDRESS]
+                                            [--dask SCHEDULER_ADDRESS] [--seed N]
 """
 
 from __future__ import annotations
@@ -45,7 +46,7 @@ import sys
 import time
 
 import numpy as np
-from _common import add_reuse_argument, reuse_from
+from _common import add_reuse_argument, add_seed_argument, reuse_from, seed_suffix
 
 import taichi_grains as tg
 from taichi_grains.adaptive import band_edges
@@ -144,6 +145,7 @@ def main(argv=None) -> int:
     parser.add_argument("--adaptive", action="store_true",
                         help="tg.adaptive_sweep over the same lattice (table <name>_adaptive)")
     add_reuse_argument(parser)
+    add_seed_argument(parser)
     args = parser.parse_args(argv)
 
     args.out = args.out or ("renders/quick" if args.quick else "renders")
@@ -161,7 +163,8 @@ def main(argv=None) -> int:
     if args.adaptive and args.quick:
         grid = dict(grid, gamma=QUICK_ADAPTIVE_GAMMA)
     grid = {"frequency": args.frequency or grid["frequency"], "gamma": args.gamma or grid["gamma"]}
-    name = args.name or name
+    base = base.replace(seed=args.seed)
+    name = args.name or name + seed_suffix(args.seed)
     png = os.path.join(args.out, name)
     out = os.path.join(args.out, adaptive_stem(name)) if args.adaptive else png
     if args.adaptive:

@@ -29,8 +29,11 @@ and small dots at the Gamma values actually run (filled: period 3). Tables:
 PNG keeps its name. With ``--quick`` the lattice is the same and the parameter values the quick
 ones.
 
+``--seed N``: every point with placement seed N instead of 1; the tables and the PNG get the
+suffix ``_seed<N>`` (e.g. ``fig4_a_seed2.csv``), so the committed seed-1 results stay.
+
     python scenes/fig4_parameter_study.py [--quick] [--adaptive] [--out DIR] [--batch-size B]
-                                          [--panels a b]
+                                          [--panels a b] [--seed N]
 """
 
 from __future__ import annotations
@@ -42,7 +45,7 @@ import os
 import sys
 import time
 
-from _common import add_reuse_argument, reuse_from
+from _common import add_reuse_argument, add_seed_argument, reuse_from, seed_suffix
 
 import taichi_grains as tg
 from taichi_grains.adaptive import band_edges
@@ -183,6 +186,7 @@ def main(argv=None) -> int:
                         help="tg.adaptive_sweep per panel over the same Gamma lattice"
                              " (tables fig4_<panel>_adaptive...)")
     add_reuse_argument(parser)
+    add_seed_argument(parser)
     args = parser.parse_args(argv)
 
     specs, gammas = panel_specs(args.quick, args.model)
@@ -195,6 +199,8 @@ def main(argv=None) -> int:
     else:
         base = tg.SimulationConfig.paper("wet", args.model)  # wet, N = 700, f = 70 Hz, 7 s
         transient, suffix = None, model
+    base = base.replace(seed=args.seed)
+    suffix += seed_suffix(args.seed)
     cores = os.cpu_count() or 1
     n_points = sum(len(gammas) * math.prod(len(v) for v in spec.values())
                    for k, spec in specs.items() if k in args.panels)
