@@ -15,6 +15,12 @@ cheapest that meets the target, or says that none does.
     python benchmarks/adaptive_vs_grid.py renders/fig3_stability [--coarse-step 5.0]
         [--resolution 2.5] [--along gamma] [--classes 2 3] [--flicker-seeds 2 3] [--scan]
     python benchmarks/adaptive_vs_grid.py --synthetic /tmp/fig3_synthetic [--scan]
+    python benchmarks/adaptive_vs_grid.py renders/fig4_a --other DIR/fig4_a_seed2
+
+``--other TABLE`` names the same full grid run with another seed (``scenes/fig4_parameter_study.py
+--seed 2``): the report adds that grid's edges, whether the two grids agree within one grid step
+(how far an edge moves with the realisation alone), and whether the adaptive edges agree with
+it.
 
 ``--synthetic PATH`` first writes a full-grid table at PATH with the classes of the committed
 ``renders/fig3_stability.png`` as read off the figure (7 f x 15 Gamma; period-3 bands of 1-3
@@ -33,8 +39,7 @@ import sys
 import tempfile
 
 import taichi_grains as tg
-from taichi_grains.adaptive import (DEFAULT_COARSE_FACTOR, STRATEGIES, adaptive_sweep,
-                                    band_edges)
+from taichi_grains.adaptive import DEFAULT_COARSE_FACTOR, STRATEGIES, adaptive_sweep, band_edges
 from taichi_grains.sweep import SweepResult, _column_value
 
 # The module (tg.sweep, and taichi_grains.sweep as an attribute, are the function).
@@ -69,17 +74,20 @@ def _fake_row(period: int) -> dict:
     return row
 
 
-def write_synthetic(path: str) -> SweepResult:
-    """A full-grid tg.sweep table with FIG3_PNG_CLASSES (no simulation)."""
+def write_synthetic(path: str, classes: dict | None = None) -> SweepResult:
+    """A full-grid tg.sweep table (7 f x 15 Gamma, no simulation) with ``classes``
+    ({f: {gamma: period}}, period 1 elsewhere; default FIG3_PNG_CLASSES)."""
+    classes = FIG3_PNG_CLASSES if classes is None else classes
+
     def fake_run_batch(configs, **_):
-        return [{"row": _fake_row(FIG3_PNG_CLASSES[c.frequency].get(c.gamma, 1)), "series": {}}
+        return [{"row": _fake_row(classes[c.frequency].get(c.gamma, 1)), "series": {}}
                 for c in configs]
 
     real = sweep_module.run_batch
     sweep_module.run_batch = fake_run_batch
     try:
         return tg.sweep(tg.SimulationConfig(), out=path, progress=False,
-                        frequency=sorted(FIG3_PNG_CLASSES),
+                        frequency=sorted(classes),
                         gamma=[5.0 + 2.5 * k for k in range(15)])
     finally:
         sweep_module.run_batch = real
@@ -150,9 +158,19 @@ def _agree(a, b, step) -> bool:
     return abs(a - b) <= step * (1 + 1e-9)
 
 
+def _same_band(a, b, step) -> bool:
+    """Both edges of band ``a`` within one grid step of band ``b``'s (no band: both none)."""
+    return _agree(a[0], b[0], step) and _agree(a[1], b[1], step)
+
+
 def replay(table, along, line_keys, coarse_step, resolution, classes, flicker_seeds, periods,
-           strategy="continuation", tolerance=None):
-    """Run the adaptive algorithm on the table; returns (per-line report, totals)."""
+           strategy="continuation", tolerance=None, other=None):
+    """Run the adaptive algorithm on the table; returns (per-line report, totals).
+
+    ``other``: a full grid of the same lines and lattice run with another seed. Its edges are
+    the yardstick of how far a band edge moves with the realisation alone: the report then
+    also says whether the two grids agree within one grid step, and whether the adaptive
+    edges agree with the other grid's."""
     lo, hi, step = lattice_of(table.grid[along])
     runner = TableRunner(table, along, line_keys)
     with tempfile.TemporaryDirectory() as tmp:
@@ -180,9 +198,12 @@ def replay(table, along, line_keys, coarse_step, resolution, classes, flicker_se
             else:
                 e = band_edges(result, None, period=p)[None]
             g = _grid_edges(table, along, line_keys, line, p)
-            ok = _agree(e["lower_edge"], g[0], step) and _agree(e["upper_edge"], g[1], step)
-            entry["periods"][p] = {"grid": g, "adaptive": (e["lower_edge"], e["upper_edge"]),
-                                   "agree": ok}
+            a = (e["lower_edge"], e["upper_edge"])
+            entry["periods"][p] = {"grid": g, "adaptive": a, "agree": _same_band(a, g, step)}
+            if other is not None:
+                g2 = _grid_edges(other, along, line_keys, line, p)
+                entry["periods"][p].update(other=g2, grids_agree=_same_band(g, g2, step),
+                                           other_agree=_same_band(a, g2, step))
             runs = e["runs"]
         entry["runs"], entry["grid_runs"] = runs, grid_runs
         lines.append(entry)
@@ -193,6 +214,9 @@ def replay(table, along, line_keys, coarse_step, resolution, classes, flicker_se
               "agree": sum(p["agree"] for e in lines for p in e["periods"].values()),
               "edges": sum(len(e["periods"]) for e in lines),
               "flicker_runs": sum(1 for r in result.rows if r["adaptive_role"] == "flicker")}
+    if other is not None:
+        for name in ("grids_agree", "other_agree"):
+            totals[name] = sum(p[name] for e in lines for p in e["periods"].values())
     totals["fraction"] = totals["runs"] / totals["grid_runs"]
     totals["meets"] = totals["agree"] == totals["edges"] and totals["fraction"] <= TARGET + 1e-12
     return lines, totals
@@ -212,13 +236,21 @@ def print_report(lines, totals, strategy, resolution, step):
         label = ", ".join(f"{k} = {v}" for k, v in e["line"].items()) or "(one line)"
         parts = []
         for p, d in e["periods"].items():
-            parts.append(f"p{p} grid {_fmt(d['grid']):>9} adaptive {_fmt(d['adaptive']):>9}"
-                         f" {'ok' if d['agree'] else 'DIFFER'}")
+            part = (f"p{p} grid {_fmt(d['grid']):>9} adaptive {_fmt(d['adaptive']):>9}"
+                    f" {'ok' if d['agree'] else 'DIFFER'}")
+            if "other" in d:
+                part += (f", other seed {_fmt(d['other']):>9}"
+                         f" {'ok' if d['grids_agree'] else 'DIFFER'}")
+            parts.append(part)
         print(f"  {label:>18}: " + " | ".join(parts)
               + f" | runs {e['runs']:>3} / {e['grid_runs']}")
     print(f"total: {totals['runs']} adaptive runs ({totals['flicker_runs']} of them flicker"
           f" seeds) vs {totals['grid_runs']} grid runs = {totals['fraction']:.2f} of the grid,"
           f" in {totals['rounds']} rounds; edges agree {totals['agree']}/{totals['edges']}")
+    if "grids_agree" in totals:
+        print(f"other seed's grid: agrees with this grid on {totals['grids_agree']}/"
+              f"{totals['edges']} bands (both edges within one grid step), with the adaptive"
+              f" edges on {totals['other_agree']}/{totals['edges']}")
     verdict = "MEETS" if totals["meets"] else "DOES NOT MEET"
     print(f"target (same edges within one grid step, <= 1/3 of the runs): {verdict} it")
 
@@ -245,6 +277,9 @@ def main(argv=None) -> int:
                         help="extra seeds at flickering points (default 2 3; none: off)")
     parser.add_argument("--periods", type=int, nargs="+", default=[3, 2],
                         help="classes whose edges are compared (default 3 2)")
+    parser.add_argument("--other", default=None, metavar="TABLE",
+                        help="the same full grid run with another seed (e.g. fig4_a_seed2):"
+                             " report how far the band edges move with the realisation")
     parser.add_argument("--scan", action="store_true",
                         help="replay every coarse step and name the cheapest meeting the target")
     args = parser.parse_args(argv)
@@ -288,8 +323,13 @@ def main(argv=None) -> int:
                   " step with <= 1/3 of the runs).")
         else:
             print(f"cheapest coarse step meeting the target: {best:g}")
+    other = SweepResult.load(args.other) if args.other else None
+    if other is not None and (sorted(other.grid) != sorted(table.grid)
+                              or other.grid[args.along] != table.grid[args.along]):
+        parser.error(f"--other {args.other!r}: its grid ({list(other.grid)}) is not the"
+                     f" table's ({list(table.grid)}) with the same {args.along} values")
     lines, totals = replay(table, args.along, line_keys, args.coarse_step, resolution, classes,
-                           flicker, args.periods, args.strategy, args.tolerance)
+                           flicker, args.periods, args.strategy, args.tolerance, other=other)
     print_report(lines, totals, args.strategy, resolution, step)
     return 0
 
