@@ -45,6 +45,19 @@ the wall's infinite mass, Delta v_t = -(q/(1+q)) (1 + beta) s, Delta omega = (1 
 (a (1 + q)), where the Coulomb bound uses the normal velocity change the impact actually
 applied (so a grain resting on the bottom feels mu g per unit time, as in the continuum).
 
+Wall candidates. The wall sweep visits a list of the particles that can touch the bottom or the
+lid, not all N. The list holds every particle within WALL_REACH = 2 SKIN d + WALL_SLACK d of
+touching a wall when it is made. A particle not listed moves, until the next pair-list build,
+by at most 2 SKIN d plus the change of the common shift: by the rebuild test, its deviation from
+the common shift stays below SKIN d, at the list's making and now. So the list holds while the
+common shift and the container have together moved less than WALL_SLACK d since it was made.
+It is made again at every pair-list build and whenever that budget is spent; a particle that
+the pair sweep moves (a back-off or a push, which no bound covers) is added if it is then near a
+wall. Wall impacts of different particles are independent, so the result is that of the sweep
+over all particles, bit for bit (tests/test_wall_candidates.py). The list is made outside the
+drift: code added to the drift's loop changes how the compiler orders its sums (Taichi compiles
+with fast math), and with them the rebuild decisions and the trajectories.
+
 The systems loop is the only parallel loop; everything inside a system is serial (the sequential
 resolution needs it, and 35 KB of state is L1/L2-resident), so the result is bitwise
 reproducible for a given backend whatever the thread count. Many steps and frames run per launch
@@ -57,7 +70,8 @@ Each step is written as its parts (``drift``, ``build_pairs``, ``pair_sweep``, `
 written for the CPU's pipeline without changing a bit of the result: the drift keeps the two
 largest deviations in four independent trackers (one chain of dependent max operations cost
 ~1.2 us of a ~7 us dry step), and the checks screen all particles branch-free before the
-ordered pass that names the first failing one (1.9 -> 0.5 us per check).
+ordered pass that names the first failing one (1.9 -> 0.5 us per check); the wall sweep visits
+the wall candidates only (above).
 """
 
 
@@ -82,6 +96,9 @@ STATUS_MESSAGES = {
 # Verlet skin [diameters]: pairs closer than d (1 + SKIN) are listed; the list is rebuilt once
 # the two largest displacements since the last build add up to SKIN d, so no contact is missed.
 SKIN = 0.5
+# Wall candidates (module docstring): how far [diameters] the common shift plus the container
+# may move before the list is made again.
+WALL_SLACK = 0.25
 # Pair-list capacity per particle: non-overlapping disks have at most 9 neighbours within
 # 1.5 d (4.5 pairs per particle), so only a broken-down, massively overlapping state overflows.
 PAIRS_PER_PARTICLE = 8
@@ -197,6 +214,14 @@ class BatchEngine:
         self.row_cursor1 = field(ti.i32, (B, self.n_rows))
         self.row_cursor2 = field(ti.i32, (B, self.n_rows))
         self.row_of = field(ti.i32, (B, NM))  # row of each particle at the last build
+        # Wall candidates: every particle that can touch the bottom or the lid before the list
+        # is made again (list_walls), each once (wall_flag), so that the wall sweep visits these
+        # instead of all N; n_wall < 0 means "make it on the next step". wall_ref: the predicted
+        # common z shift [m] and the container bottom [m] when it was made.
+        self.wall_list = field(ti.i32, (B, NM))
+        self.wall_flag = field(ti.i32, (B, NM))
+        self.n_wall = vector(ti.i32, B)
+        self.wall_ref = field(ti.f64, (B, 2))
         # One slot more than the list: the branch-free compaction parks rejected candidates
         # (and any overflow) there. Rows are filled only for the kept pairs.
         self.scratch_p = field(ti.i32, (B, self.PM + 1))
@@ -223,6 +248,8 @@ class BatchEngine:
         x_order, xs, zs = self.x_order, self.xs, self.zs
         row_cursor1, row_cursor2 = self.row_cursor1, self.row_cursor2
         row_of = self.row_of
+        wall_list, wall_flag, n_wall = self.wall_list, self.wall_flag, self.n_wall
+        wall_ref = self.wall_ref
         mean_shift, mean_v = self.mean_shift, self.mean_v
         scratch_p, scratch_q, scratch_row = self.scratch_p, self.scratch_q, self.scratch_row
         x0, z0, pair_p, pair_q, n_pairs = self.x0, self.z0, self.pair_p, self.pair_q, self.n_pairs
@@ -249,6 +276,12 @@ class BatchEngine:
         fast2 = (TOO_FAST_FRACTION * d) ** 2
         # Slack for the "left the container" check; walls clamp every particle back each step.
         escape_slack = 0.5 * d
+        # Wall candidates (docstring): listed within WALL_REACH of touching a wall; the list
+        # holds while the common shift and the container have moved less than WALL_SLACK d
+        # since it was made (WALL_TINY covers the round-off of the tests, f32 storage included).
+        WALL_TINY = 1e-4 * d
+        WALL_REACH = 2.0 * skin_length + WALL_SLACK * d
+        wall_hold = WALL_SLACK * d - WALL_TINY
         P, IP, C = _P, _I, _C
 
         @ti.func
@@ -300,6 +333,37 @@ class BatchEngine:
         def container_v(b, t):
             w = params[b, P["omega"]]
             return params[b, P["amplitude"]] * w * ti.cos(w * t)
+
+        @ti.func
+        def near_wall(zr, zw, reach_z):
+            # 1 if a particle at height zr [m] is within reach_z [m] of touching the bottom
+            # (container bottom zw) or the lid.
+            return ti.select((zr < zw + r + reach_z) | (zr > zw + Lz - r - reach_z), 1, 0)
+
+        @ti.func
+        def list_walls(b, n, zw, s_z):
+            # The wall candidates (docstring, "Wall candidates") for the container bottom zw and
+            # the predicted common z shift s_z [m] of this step.
+            m = 0
+            for i in range(n):
+                near = near_wall(ti.cast(z[b, i], ti.f64), zw, WALL_REACH)
+                wall_flag[b, i] = near
+                wall_list[b, m] = i  # branch-free compaction: kept if near
+                m += near
+            n_wall[b] = m
+            wall_ref[b, 0] = s_z
+            wall_ref[b, 1] = zw
+
+        @ti.func
+        def note_wall(b, i, zw):
+            # The pair sweep moved particle i (a back-off or a push), which no bound covers:
+            # list it if it is now near a wall and not listed yet.
+            if ti.static(not PZ):
+                if wall_flag[b, i] == 0 and near_wall(ti.cast(z[b, i], ti.f64), zw,
+                                                      WALL_TINY) != 0:
+                    wall_flag[b, i] = 1
+                    wall_list[b, n_wall[b]] = i
+                    n_wall[b] = n_wall[b] + 1
 
         @ti.func
         def pair_row(b, k):
@@ -422,7 +486,7 @@ class BatchEngine:
             bump(b, C["list_rebuilds"], 1.0)
 
         @ti.func
-        def sweep_pairs(b, dt, e_t, v_rest, kind, a0, a1, a2, backoff, mu, beta0, q_ratio,
+        def sweep_pairs(b, dt, zw, e_t, v_rest, kind, a0, a1, a2, backoff, mu, beta0, q_ratio,
                         q_mass, spin_pair):
             # The sweep's counters stay in registers and go to the counter field once at the
             # end: read-modify-writes of the field per pair cost ~6% of a wet step (measured).
@@ -516,6 +580,8 @@ class BatchEngine:
                             z[b, p] = ti.cast(z[b, p] - jz * tau, real)
                             x[b, q] = ti.cast(wrap_x(x[b, q] + jx * tau), real)
                             z[b, q] = ti.cast(z[b, q] + jz * tau, real)
+                            note_wall(b, p, zw)
+                            note_wall(b, q, zw)
                             dx -= 2.0 * jx * tau
                             dz -= 2.0 * jz * tau
                             r2 = dx * dx + dz * dz
@@ -535,6 +601,8 @@ class BatchEngine:
                         if ti.static(PZ):
                             z[b, p] = ti.cast(wrap_z(z[b, p]), real)
                             z[b, q] = ti.cast(wrap_z(z[b, q]), real)
+                        note_wall(b, p, zw)
+                        note_wall(b, q, zw)
             counters[b, C["max_overlap"]] = ti.max(counters[b, C["max_overlap"]], max_ov)
             bump(b, C["overlap_sum"], ov_sum)
             bump(b, C["overlap_count"], ov_count)
@@ -786,20 +854,23 @@ class BatchEngine:
             return ti.select(ti.sqrt(first2) + ti.sqrt(second2) > skin_length, 1, 0)
 
         @ti.func
-        def pair_sweep(b, dt):
+        def pair_sweep(b, dt, zw):
             # One Gauss-Seidel sweep over the listed pairs (step 3).
             q_ratio, q_mass, spin_pair = spin_factors(b)
-            sweep_pairs(b, dt, params[b, P["e_t"]], params[b, P["v_rest"]],
+            sweep_pairs(b, dt, zw, params[b, P["e_t"]], params[b, P["v_rest"]],
                         iparams[b, IP["pair_kind"]], params[b, P["pair_p0"]],
                         params[b, P["pair_p1"]], params[b, P["pair_p2"]],
                         iparams[b, IP["backoff"]], params[b, P["mu"]], params[b, P["beta0"]],
                         q_ratio, q_mass, spin_pair)
 
         @ti.func
-        def wall_sweep(b, n, dt, zw, vw):
-            # Bottom and lid impacts of every particle (step 3).
+        def wall_sweep(b, dt, zw, vw):
+            # Bottom and lid impacts (step 3) of the wall candidates: a particle not listed
+            # cannot touch a wall, and the wall impacts of different particles are independent,
+            # so this is the sweep over every particle, but for the order of the counter sums.
             q_ratio, q_mass, spin_pair = spin_factors(b)
-            for i in range(n):
+            for k in range(n_wall[b]):
+                i = wall_list[b, k]
                 wall_impact(b, i, zw, vw, params[b, P["omega"]], dt, params[b, P["e_t"]],
                             params[b, P["v_rest"]], params[b, P["gravity"]],
                             iparams[b, IP["wall_kind"]], params[b, P["wall_p0"]],
@@ -811,7 +882,10 @@ class BatchEngine:
         def step(b):
             n = iparams[b, IP["n"]]
             dt = params[b, P["dt"]]
-            rebuild = drift(b, n, dt, params[b, P["gravity"]])
+            g = params[b, P["gravity"]]
+            # The drift's predicted common z shift (the same expression as in drift).
+            s_z = mean_shift[b, 1] + mean_v[b, 1] * dt - 0.5 * g * dt * dt
+            rebuild = drift(b, n, dt, g)
             step_count[b] = step_count[b] + 1
             t = ti.cast(step_count[b], ti.f64) * dt
             zw = 0.0
@@ -821,10 +895,16 @@ class BatchEngine:
                 vw = container_v(b, t)
             if rebuild != 0 or n_pairs[b] < 0:
                 build_pairs(b, n, zw)
+                s_z = 0.0  # z0 = z now: the deviations start from zero
+            if ti.static(not PZ):
+                if (rebuild != 0 or n_wall[b] < 0
+                        or ti.abs(s_z - wall_ref[b, 0]) + ti.abs(zw - wall_ref[b, 1])
+                        >= wall_hold):
+                    list_walls(b, n, zw, s_z)
             for _ in range(iparams[b, IP["n_sweeps"]]):
-                pair_sweep(b, dt)
+                pair_sweep(b, dt, zw)
                 if ti.static(not PZ):
-                    wall_sweep(b, n, dt, zw, vw)
+                    wall_sweep(b, dt, zw, vw)
             mean_velocity(b, n)
             if step_count[b] % CHECK_EVERY == 0:
                 check_all(b)
@@ -864,6 +944,7 @@ class BatchEngine:
         def rebuild_lists():
             for b in range(B):
                 build_pairs(b, iparams[b, IP["n"]], wall_now(b))
+                n_wall[b] = -1  # the wall list's bound starts from a build: make it anew
 
         @ti.kernel
         def profile_part(part: ti.i32, reps: ti.i32):
@@ -880,11 +961,13 @@ class BatchEngine:
                     elif part == 1:
                         build_pairs(b, n, wall_now(b))
                     elif part == 2:
-                        pair_sweep(b, dt)
+                        pair_sweep(b, dt, 0.0)
                     elif part == 3:
                         if ti.static(not PZ):
                             t = ti.cast(step_count[b], ti.f64) * dt
-                            wall_sweep(b, n, dt, container_z(b, t), container_v(b, t))
+                            if n_wall[b] < 0:
+                                list_walls(b, n, container_z(b, t), 0.0)
+                            wall_sweep(b, dt, container_z(b, t), container_v(b, t))
                     elif part == 4:
                         mean_velocity(b, n)
                     elif part == 5:
@@ -938,6 +1021,7 @@ class BatchEngine:
         self.frames_left.from_numpy(frames)
         self.frames_done.fill(0)
         self.n_pairs.fill(-1)  # forces a neighbour-list build on the first step
+        self.n_wall.fill(-1)  # and a wall-candidate list
         self.mean_shift.fill(0.0)
         self.mean_v.fill(0.0)
         self._restore([s.get("checkpoint") for s in systems])
