@@ -995,10 +995,6 @@ class BatchEngine:
             for b in range(1):
                 n = iparams[b, IP["n"]]
                 dt = params[b, P["dt"]]
-                bound = NO_PRUNING
-                if part == 2:
-                    # The sweep as a step runs it: pruned by the bound of one drift.
-                    bound = drift(b, n, dt, params[b, P["gravity"]])
                 for _ in range(reps):
                     if part == 0:
                         # Kept, so that the rebuild test is not optimised away.
@@ -1007,7 +1003,7 @@ class BatchEngine:
                     elif part == 1:
                         build_pairs(b, n, wall_now(b))
                     elif part == 2:
-                        pair_sweep(b, dt, wall_now(b), bound)
+                        pair_sweep(b, dt, wall_now(b), NO_PRUNING)
                     elif part == 3:
                         if ti.static(not PZ):
                             t = ti.cast(step_count[b], ti.f64) * dt
