@@ -58,15 +58,6 @@ over all particles, bit for bit (tests/test_wall_candidates.py). The list is mad
 drift: code added to the drift's loop changes how the compiler orders its sums (Taichi compiles
 with fast math), and with them the rebuild decisions and the trajectories.
 
-Pair sweep pruning. Since the build, every pair distance has changed by at most the sum of
-the two largest deviations from the common shift, the bound the drift returns for its rebuild
-test ("moved"), plus what the sweep itself has moved the two partners (back-offs and pushes,
-summed as it goes). A pair farther apart at the build than d + moved + 2 x that sum cannot
-touch, so the sweep skips it after one load of its build distance instead of gathering both
-positions. The pairs that touch are visited in the same order, so the result is bit for bit
-that of the full sweep. With n_sweeps > 1 nothing is skipped (wall impacts move particles
-between the pair sweeps).
-
 The systems loop is the only parallel loop; everything inside a system is serial (the sequential
 resolution needs it, and 35 KB of state is L1/L2-resident), so the result is bitwise
 reproducible for a given backend whatever the thread count. Many steps and frames run per launch
@@ -80,7 +71,7 @@ written for the CPU's pipeline without changing a bit of the result: the drift k
 largest deviations in four independent trackers (one chain of dependent max operations cost
 ~1.2 us of a ~7 us dry step), and the checks screen all particles branch-free before the
 ordered pass that names the first failing one (1.9 -> 0.5 us per check); the wall sweep visits
-the wall candidates only, and the pair sweep skips the pairs that cannot touch (above).
+the wall candidates only (above).
 """
 
 
@@ -236,9 +227,6 @@ class BatchEngine:
         self.scratch_p = field(ti.i32, (B, self.PM + 1))
         self.scratch_q = field(ti.i32, (B, self.PM + 1))
         self.scratch_row = field(ti.i32, (B, self.PM))
-        # Squared distance [m^2] of each listed pair at the build (pair sweep pruning).
-        self.scratch_r2 = field(ti.f64, (B, self.PM + 1))
-        self.pair_r2 = field(ti.f64, (B, self.PM))
         # Mean displacement since the last build and mean velocity after the last step [m], [m/s].
         self.mean_shift = field(ti.f64, (B, 2))
         self.mean_v = field(ti.f64, (B, 2))
@@ -264,7 +252,6 @@ class BatchEngine:
         wall_ref = self.wall_ref
         mean_shift, mean_v = self.mean_shift, self.mean_v
         scratch_p, scratch_q, scratch_row = self.scratch_p, self.scratch_q, self.scratch_row
-        scratch_r2, pair_r2 = self.scratch_r2, self.pair_r2
         x0, z0, pair_p, pair_q, n_pairs = self.x0, self.z0, self.pair_p, self.pair_q, self.n_pairs
         PM = self.PM
         list_r2 = (self.diameter * (1.0 + SKIN)) ** 2
@@ -295,9 +282,6 @@ class BatchEngine:
         WALL_TINY = 1e-4 * d
         WALL_REACH = 2.0 * skin_length + WALL_SLACK * d
         wall_hold = WALL_SLACK * d - WALL_TINY
-        # Round-off allowance of the pair sweep's pruning (f32 storage included) [m].
-        PRUNE_TOL = 1e-4 * d
-        NO_PRUNING = 1e30
         P, IP, C = _P, _I, _C
 
         @ti.func
@@ -452,11 +436,9 @@ class BatchEngine:
                     # distance would mispredict often. Each candidate is written to the next
                     # free slot (the spare last slot, PM, takes any overflow), kept if a hit.
                     slot = ti.min(m, PM)
-                    r2 = dx * dx + dz * dz
                     scratch_p[b, slot] = p
                     scratch_q[b, slot] = x_order[b, k]
-                    scratch_r2[b, slot] = r2
-                    m += ti.select(r2 < list_r2, 1, 0)
+                    m += ti.select(dx * dx + dz * dz < list_r2, 1, 0)
                     k += 1
             if m > PM:
                 status[b] = STATUS_PAIR_OVERFLOW
@@ -491,10 +473,8 @@ class BatchEngine:
                 s2 = row_cursor2[b, r2]
                 pair_p[b, s1] = scratch_p[b, k]
                 pair_q[b, s1] = scratch_q[b, k]
-                pair_r2[b, s1] = scratch_r2[b, k]
                 pair_p[b, s2] = scratch_p[b, h + k]
                 pair_q[b, s2] = scratch_q[b, h + k]
-                pair_r2[b, s2] = scratch_r2[b, h + k]
                 row_cursor1[b, r1] = s1 + 1
                 row_cursor2[b, r2] = s2 + 1
             if m > 2 * h:
@@ -502,13 +482,12 @@ class BatchEngine:
                 s2 = row_cursor2[b, r2]
                 pair_p[b, s2] = scratch_p[b, m - 1]
                 pair_q[b, s2] = scratch_q[b, m - 1]
-                pair_r2[b, s2] = scratch_r2[b, m - 1]
             n_pairs[b] = m
             bump(b, C["list_rebuilds"], 1.0)
 
         @ti.func
-        def sweep_pairs(b, dt, zw, moved, e_t, v_rest, kind, a0, a1, a2, backoff, mu, beta0,
-                        q_ratio, q_mass, spin_pair):
+        def sweep_pairs(b, dt, zw, e_t, v_rest, kind, a0, a1, a2, backoff, mu, beta0, q_ratio,
+                        q_mass, spin_pair):
             # The sweep's counters stay in registers and go to the counter field once at the
             # end: read-modify-writes of the field per pair cost ~6% of a wet step (measured).
             max_ov = 0.0
@@ -518,22 +497,12 @@ class BatchEngine:
             virial = 0.0
             energy = 0.0
             dt_margin = dt * (1.0 + 16.0 * eps64)
-            # Pruning (docstring, "Pair sweep pruning"): a pair farther apart at the build than
-            # d + moved + 2 shifted cannot touch now; shifted [m] bounds what this sweep has
-            # moved any particle so far.
-            shifted = 0.0
-            reach_now = d + moved + PRUNE_TOL
-            reach2 = reach_now * reach_now
             for k in range(n_pairs[b]):
                 p = pair_p[b, k]
                 q = pair_q[b, k]
-                dx = 0.0
-                dz = 0.0
-                r2 = d2
-                if pair_r2[b, k] <= reach2:
-                    dx = min_image_x(ti.cast(x[b, p] - x[b, q], ti.f64))
-                    dz = min_image_z(ti.cast(z[b, p] - z[b, q], ti.f64))
-                    r2 = dx * dx + dz * dz
+                dx = min_image_x(ti.cast(x[b, p] - x[b, q], ti.f64))
+                dz = min_image_z(ti.cast(z[b, p] - z[b, q], ti.f64))
+                r2 = dx * dx + dz * dz
                 if r2 < d2:
                     dist = ti.sqrt(r2)
                     ov = d - dist
@@ -613,7 +582,6 @@ class BatchEngine:
                             z[b, q] = ti.cast(z[b, q] + jz * tau, real)
                             note_wall(b, p, zw)
                             note_wall(b, q, zw)
-                            shifted += (ti.abs(jx) + ti.abs(jz)) * tau
                             dx -= 2.0 * jx * tau
                             dz -= 2.0 * jz * tau
                             r2 = dx * dx + dz * dz
@@ -635,9 +603,6 @@ class BatchEngine:
                             z[b, q] = ti.cast(wrap_z(z[b, q]), real)
                         note_wall(b, p, zw)
                         note_wall(b, q, zw)
-                        shifted += s * (ti.abs(nx_) + ti.abs(nz_))
-                    reach_now = d + moved + 2.0 * shifted + PRUNE_TOL
-                    reach2 = reach_now * reach_now
             counters[b, C["max_overlap"]] = ti.max(counters[b, C["max_overlap"]], max_ov)
             bump(b, C["overlap_sum"], ov_sum)
             bump(b, C["overlap_count"], ov_count)
@@ -826,8 +791,8 @@ class BatchEngine:
 
         @ti.func
         def drift(b, n, dt, g):
-            # Step 1: exact ballistic drift of every particle; returns a bound [m] on how much
-            # any pair distance has changed since the last build (rebuild above SKIN d).
+            # Step 1: exact ballistic drift of every particle; returns 1 if the pair list must
+            # be rebuilt.
             # A common shift s of all particles changes no pair distance, so the distance of a
             # pair can have shrunk by at most |dr_i - s| + |dr_j - s| since the last build, for
             # any s: rebuild once the two largest such deviations add up to the skin. s is the
@@ -886,14 +851,13 @@ class BatchEngine:
             second2 = ti.max(second2, ti.min(fa, fb))
             mean_shift[b, 0] = tx / n
             mean_shift[b, 1] = tz / n
-            return ti.sqrt(first2) + ti.sqrt(second2)
+            return ti.select(ti.sqrt(first2) + ti.sqrt(second2) > skin_length, 1, 0)
 
         @ti.func
-        def pair_sweep(b, dt, zw, moved):
-            # One Gauss-Seidel sweep over the listed pairs (step 3); moved [m] bounds the change
-            # of every pair distance since the build (NO_PRUNING: visit every pair).
+        def pair_sweep(b, dt, zw):
+            # One Gauss-Seidel sweep over the listed pairs (step 3).
             q_ratio, q_mass, spin_pair = spin_factors(b)
-            sweep_pairs(b, dt, zw, moved, params[b, P["e_t"]], params[b, P["v_rest"]],
+            sweep_pairs(b, dt, zw, params[b, P["e_t"]], params[b, P["v_rest"]],
                         iparams[b, IP["pair_kind"]], params[b, P["pair_p0"]],
                         params[b, P["pair_p1"]], params[b, P["pair_p2"]],
                         iparams[b, IP["backoff"]], params[b, P["mu"]], params[b, P["beta0"]],
@@ -921,9 +885,7 @@ class BatchEngine:
             g = params[b, P["gravity"]]
             # The drift's predicted common z shift (the same expression as in drift).
             s_z = mean_shift[b, 1] + mean_v[b, 1] * dt - 0.5 * g * dt * dt
-            # Bound [m] on how much any pair distance has changed since the last build.
-            moved = drift(b, n, dt, g)
-            rebuild = ti.select(moved > skin_length, 1, 0)
+            rebuild = drift(b, n, dt, g)
             step_count[b] = step_count[b] + 1
             t = ti.cast(step_count[b], ti.f64) * dt
             zw = 0.0
@@ -934,17 +896,13 @@ class BatchEngine:
             if rebuild != 0 or n_pairs[b] < 0:
                 build_pairs(b, n, zw)
                 s_z = 0.0  # z0 = z now: the deviations start from zero
-                moved = 0.0
             if ti.static(not PZ):
                 if (rebuild != 0 or n_wall[b] < 0
                         or ti.abs(s_z - wall_ref[b, 0]) + ti.abs(zw - wall_ref[b, 1])
                         >= wall_hold):
                     list_walls(b, n, zw, s_z)
-            n_sweeps = iparams[b, IP["n_sweeps"]]
-            if n_sweeps > 1:
-                moved = NO_PRUNING  # the wall sweeps between pair sweeps move particles too
-            for _ in range(n_sweeps):
-                pair_sweep(b, dt, zw, moved)
+            for _ in range(iparams[b, IP["n_sweeps"]]):
+                pair_sweep(b, dt, zw)
                 if ti.static(not PZ):
                     wall_sweep(b, dt, zw, vw)
             mean_velocity(b, n)
@@ -998,12 +956,12 @@ class BatchEngine:
                 for _ in range(reps):
                     if part == 0:
                         # Kept, so that the rebuild test is not optimised away.
-                        moved = drift(b, n, dt, params[b, P["gravity"]])
-                        frames_done[b] = frames_done[b] + ti.select(moved > skin_length, 1, 0)
+                        needed = drift(b, n, dt, params[b, P["gravity"]])
+                        frames_done[b] = frames_done[b] + needed
                     elif part == 1:
                         build_pairs(b, n, wall_now(b))
                     elif part == 2:
-                        pair_sweep(b, dt, wall_now(b), NO_PRUNING)
+                        pair_sweep(b, dt, 0.0)
                     elif part == 3:
                         if ti.static(not PZ):
                             t = ti.cast(step_count[b], ti.f64) * dt
