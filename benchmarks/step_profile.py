@@ -11,7 +11,7 @@ call:
   sorted, so the insertion sort does no work: a lower bound of a build inside a run;
 * pair sweep: one Gauss-Seidel sweep over the listed pairs (step 3) on an already resolved state
   (few approaching pairs), i.e. the scan of the list, not the impacts;
-* walls: the bottom and lid test of every particle (step 3);
+* walls: the bottom and lid test of the wall candidates (step 3);
 * mean velocity and checks (step 4: NaN, escape, speed; every ``CHECK_EVERY`` steps and before
   each frame);
 * step: whole steps, continuing the run from that state (impacts included).
