@@ -953,6 +953,10 @@ class BatchEngine:
             for b in range(1):
                 n = iparams[b, IP["n"]]
                 dt = params[b, P["dt"]]
+                if ti.static(not PZ):
+                    # The pair sweep adds to the wall candidates, and the walls visit them.
+                    if n_wall[b] < 0:
+                        list_walls(b, n, wall_now(b), 0.0)
                 for _ in range(reps):
                     if part == 0:
                         # Kept, so that the rebuild test is not optimised away.
@@ -961,12 +965,10 @@ class BatchEngine:
                     elif part == 1:
                         build_pairs(b, n, wall_now(b))
                     elif part == 2:
-                        pair_sweep(b, dt, 0.0)
+                        pair_sweep(b, dt, wall_now(b))
                     elif part == 3:
                         if ti.static(not PZ):
                             t = ti.cast(step_count[b], ti.f64) * dt
-                            if n_wall[b] < 0:
-                                list_walls(b, n, container_z(b, t), 0.0)
                             wall_sweep(b, dt, container_z(b, t), container_v(b, t))
                     elif part == 4:
                         mean_velocity(b, n)
