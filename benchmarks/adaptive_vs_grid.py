@@ -324,10 +324,10 @@ def main(argv=None) -> int:
         else:
             print(f"cheapest coarse step meeting the target: {best:g}")
     other = SweepResult.load(args.other) if args.other else None
-    if other is not None and (sorted(other.grid) != sorted(table.grid)
-                              or other.grid[args.along] != table.grid[args.along]):
-        parser.error(f"--other {args.other!r}: its grid ({list(other.grid)}) is not the"
-                     f" table's ({list(table.grid)}) with the same {args.along} values")
+    if other is not None and other.grid != table.grid:
+        parser.error(f"--other {args.other!r}: its grid is not the table's (the same keys and"
+                     " values, e.g. the same laws): give the same full grid run with another"
+                     " seed")
     lines, totals = replay(table, args.along, line_keys, args.coarse_step, resolution, classes,
                            flicker, args.periods, args.strategy, args.tolerance, other=other)
     print_report(lines, totals, args.strategy, resolution, step)
