@@ -30,3 +30,23 @@ def test_large_buffers_are_memory_maps_and_small_ones_are_not():
     big = frame_buffer((MAP_THRESHOLD_BYTES // 4,), np.float32)
     small = frame_buffer((16,), np.float32)
     assert big.base is not None and small.base is None
+
+
+def _resident_bytes() -> int:
+    with open("/proc/self/smaps_rollup") as f:
+        for line in f:
+            if line.startswith("Rss:"):
+                return int(line.split()[1]) * 1024
+    raise AssertionError("no Rss line in /proc/self/smaps_rollup")
+
+
+@pytest.mark.skipif(not hasattr(__import__("mmap"), "MAP_POPULATE"),
+                    reason="MAP_POPULATE is Linux-only")
+def test_a_large_buffer_is_resident_before_it_is_written():
+    # Populated when made (one call), not page by page as the frames arrive.
+    nbytes = 64 * 1024 * 1024
+    before = _resident_bytes()
+    a = frame_buffer((nbytes // 4,), np.float32)
+    grown = _resident_bytes() - before
+    assert grown >= 0.9 * nbytes, f"only {grown / 2**20:.1f} MiB of 64 MiB resident"
+    assert not np.any(a[:: 1024])
