@@ -26,6 +26,12 @@ period-3 band edges of ``adaptive.band_edges`` with their reported error. Its ta
 ``fig3_stability_adaptive[_quick][_closure].*`` (never mixed with a full-grid table); the PNG
 keeps the full grid's name. With ``--quick``: f = 40, 70 Hz on the full Gamma lattice (N = 100,
 0.5 s; about 10 s). ``--gamma`` with ``--adaptive`` must be evenly spaced (the lattice).
+``--strategy`` picks ``adaptive_sweep``'s strategy; this scene's default is ``"staggered"``
+(the library's is ``"continuation"``): replayed on the committed full-grid tables
+(``benchmarks/adaptive_vs_grid.py``), both find all 14 period-2/3 edges within one Gamma step,
+staggered with 35 of the stated table's 105 runs (1/3) and 39 of the closure table's, against
+38 and 41 for continuation. On Fig. 4's 13-point lines continuation finds more bands (40 of
+48 against 37), so it stays the library's default.
 
 Outputs (in ``--out``, default ``renders/``, ``renders/quick/`` with ``--quick``):
 ``fig3_stability[_quick].csv/.npz`` (the sweep
@@ -49,7 +55,7 @@ import numpy as np
 from _common import add_reuse_argument, add_seed_argument, reuse_from, seed_suffix
 
 import taichi_grains as tg
-from taichi_grains.adaptive import band_edges
+from taichi_grains.adaptive import STRATEGIES, band_edges
 from taichi_grains.errors import ConfigError
 from taichi_grains.laws import ConstantRestitution
 from taichi_grains.reference import lid_touch_estimate, orbit_period
@@ -126,6 +132,10 @@ def estimate_seconds(configs, us_per_step: float, cores: int) -> float:
     return steps * us_per_step * 1e-6 / cores
 
 
+FIG3_STRATEGY = "staggered"
+"""The adaptive strategy of this scene (module docstring: the fewest runs on its tables)."""
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--quick", action="store_true", help="2 x 3 points, N = 100, 0.5 s")
@@ -144,6 +154,9 @@ def main(argv=None) -> int:
     parser.add_argument("--name", default=None, help="output name (default fig3_stability)")
     parser.add_argument("--adaptive", action="store_true",
                         help="tg.adaptive_sweep over the same lattice (table <name>_adaptive)")
+    parser.add_argument("--strategy", choices=STRATEGIES, default=FIG3_STRATEGY,
+                        help=f"adaptive_sweep's strategy with --adaptive (default {FIG3_STRATEGY}:"
+                             " the fewest runs for the committed tables' edges)")
     add_reuse_argument(parser)
     add_seed_argument(parser)
     args = parser.parse_args(argv)
@@ -192,7 +205,7 @@ def main(argv=None) -> int:
         batch = len(configs)
     if args.adaptive:
         result = tg.adaptive_sweep(base, out, executor=executor, batch_size=batch,
-                                   progress=True, transient=transient,
+                                   progress=True, transient=transient, strategy=args.strategy,
                                    reuse=reuse_from(args, args.out),
                                    frequency=grid["frequency"], **lattice)
         print(f"adaptive: {result.n_runs} runs of the full grid's {len(configs)} points")

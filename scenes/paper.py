@@ -4,9 +4,10 @@ Runs, in order, Figs. 1-6, the video, the paper comparison and the closure study
 this folder, each as its own ``main``), with one progress bar over the parts, and writes
 ``renders/paper_timing.md`` (+ ``.json``): the wall time of each part and the total.
 
-Fig. 3 runs as an adaptive sweep (``--adaptive`` of its scene: the period-class changes along
-Gamma refined instead of the full grid), which finds the full grid's 14 band edges on both
-committed Fig. 3 tables with 38-39 of the 105 runs. Fig. 4 runs its full grid by default: its
+Fig. 3 runs as an adaptive sweep (``--adaptive`` of its scene, whose strategy is
+``"staggered"``: the period-class changes along Gamma refined instead of the full grid), which,
+replayed on the committed Fig. 3 tables, finds the full grid's 14 band edges within one Gamma
+step with 35 of the stated table's 105 runs (1/3) and 39 of the closure table's. Fig. 4 runs its full grid by default: its
 13-point lines hold one-point bands and bands that move by several Gamma steps per parameter
 value, and the adaptive sweep missed some of them when replayed on the committed Fig. 4 result
 (docs/performance.md#adaptive-sweeps); ``--adaptive-fig4`` runs it adaptively anyway.
@@ -24,7 +25,7 @@ on a restart (``--force`` reruns everything; a Fig. 3 or 4 part finished in the 
 adaptive or full grid, is run again); the sweeps inside Figs. 3 and 4 and the closure study
 resume point by point on their own, so a killed run loses no finished point.
 
-    python scenes/paper.py                     # stated model, full length (~2 h on 2 cores)
+    python scenes/paper.py                     # stated model, full length (~1 h on 2 cores)
     python scenes/paper.py --model closure     # the closure model
     python scenes/paper.py --quick             # smoke test into renders/quick/
     python scenes/paper.py --only fig1 fig5    # some parts

@@ -180,6 +180,7 @@ def test_fig3_quick_adaptive(tmp_path):
     result = assert_adaptive_table(tmp_path / "fig3_stability_adaptive_quick")
     assert result.line_keys == ["frequency"] and len(result.grid["gamma"]) == 15  # 5 ... 40
     assert result.n_runs < grid_runs(result)
+    assert result.adaptive["strategy"] == "staggered"  # the scene's default
     assert not (tmp_path / "fig3_stability_quick.csv").exists()  # no full-grid table
     assert "period 3 edges per f" in proc.stdout
 
