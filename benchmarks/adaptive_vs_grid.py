@@ -16,11 +16,16 @@ cheapest that meets the target, or says that none does.
         [--resolution 2.5] [--along gamma] [--classes 2 3] [--flicker-seeds 2 3] [--scan]
     python benchmarks/adaptive_vs_grid.py --synthetic /tmp/fig3_synthetic [--scan]
     python benchmarks/adaptive_vs_grid.py renders/fig4_a --other DIR/fig4_a_seed2
+    python benchmarks/adaptive_vs_grid.py renders/fig3_stability \
+        --adaptive-table renders/fig3_stability_adaptive [--other renders/fig3_stability_seed2]
 
 ``--other TABLE`` names the same full grid run with another seed (``scenes/fig4_parameter_study.py
 --seed 2``): the report adds that grid's edges, whether the two grids agree within one grid step
 (how far an edge moves with the realisation alone), and whether the adaptive edges agree with
 it.
+
+``--adaptive-table TABLE`` compares a finished adaptive sweep (a real one, e.g. what
+``scenes/paper.py`` ran) with the grid instead of replaying: its edges, its runs and the verdict.
 
 ``--synthetic PATH`` first writes a full-grid table at PATH with the classes of the committed
 ``renders/fig3_stability.png`` as read off the figure (7 f x 15 Gamma; period-3 bands of 1-3
@@ -39,7 +44,13 @@ import sys
 import tempfile
 
 import taichi_grains as tg
-from taichi_grains.adaptive import DEFAULT_COARSE_FACTOR, STRATEGIES, adaptive_sweep, band_edges
+from taichi_grains.adaptive import (
+    DEFAULT_COARSE_FACTOR,
+    STRATEGIES,
+    AdaptiveResult,
+    adaptive_sweep,
+    band_edges,
+)
 from taichi_grains.sweep import SweepResult, _column_value
 
 # The module (tg.sweep, and taichi_grains.sweep as an attribute, are the function).
@@ -183,7 +194,16 @@ def replay(table, along, line_keys, coarse_step, resolution, classes, flicker_se
             height_stride=table.options.get("height_stride"),
             n_compartments=table.options.get("n_compartments", 50),
             **{k: table.grid[k] for k in line_keys})
-        rounds = 1 + max((r["adaptive_round"] for r in result.rows), default=-1)
+    lines, totals = compare(result, table, along, line_keys, periods, other)
+    totals["batches"] = runner.calls
+    return lines, totals
+
+
+def compare(result, table, along, line_keys, periods, other=None):
+    """Per line, the band edges of an adaptive ``result`` against the full grid ``table``'s
+    (and ``other``'s); returns (per-line report, totals), as ``replay``."""
+    step = lattice_of(table.grid[along])[2]
+    rounds = 1 + max((r["adaptive_round"] for r in result.rows), default=-1)
     lines = []
     combos = list(itertools.product(*[[_column_value(v) for v in table.grid[k]]
                                       for k in line_keys])) or [()]
@@ -210,7 +230,6 @@ def replay(table, along, line_keys, coarse_step, resolution, classes, flicker_se
     totals = {"runs": result.n_runs, "grid_runs": len(table.rows), "rounds": rounds,
               "coarse_step": result.adaptive["coarse_step"],
               "tolerance": result.adaptive["tolerance"],
-              "batches": runner.calls,
               "agree": sum(p["agree"] for e in lines for p in e["periods"].values()),
               "edges": sum(len(e["periods"]) for e in lines),
               "flicker_runs": sum(1 for r in result.rows if r["adaptive_role"] == "flicker")}
@@ -282,6 +301,10 @@ def main(argv=None) -> int:
                              " report how far the band edges move with the realisation")
     parser.add_argument("--scan", action="store_true",
                         help="replay every coarse step and name the cheapest meeting the target")
+    parser.add_argument("--adaptive-table", default=None, metavar="TABLE",
+                        help="a finished tg.adaptive_sweep table over the same lattice (e.g."
+                             " renders/fig3_stability_adaptive): compare its edges and runs"
+                             " with the grid's instead of replaying")
     args = parser.parse_args(argv)
 
     if args.synthetic:
@@ -328,6 +351,18 @@ def main(argv=None) -> int:
         parser.error(f"--other {args.other!r}: its grid is not the table's (the same keys and"
                      " values, e.g. the same laws): give the same full grid run with another"
                      " seed")
+    if args.adaptive_table:
+        result = AdaptiveResult.load(args.adaptive_table)
+        if (result.along != args.along or result.line_keys != line_keys
+                or list(result.grid[args.along]) != list(table.grid[args.along])
+                or any(list(result.grid[k]) != list(table.grid[k]) for k in line_keys)):
+            parser.error(f"--adaptive-table {args.adaptive_table!r}: its lines and lattice are"
+                         " not the table's (the same line keys and values, and the same"
+                         f" {args.along} values): give an adaptive sweep over the table's grid")
+        lines, totals = compare(result, table, args.along, line_keys, args.periods, other)
+        print(f"the finished adaptive sweep {result.path} (not a replay):")
+        print_report(lines, totals, result.adaptive["strategy"], resolution, step)
+        return 0
     lines, totals = replay(table, args.along, line_keys, args.coarse_step, resolution, classes,
                            flicker, args.periods, args.strategy, args.tolerance, other=other)
     print_report(lines, totals, args.strategy, resolution, step)

@@ -69,3 +69,51 @@ def test_a_band_the_other_grid_lacks_is_a_disagreement(bench, tmp_path):
     _, same = _replay(bench, table, table)
     assert same["grids_agree"] == same["edges"] == 14
     assert same["other_agree"] == same["agree"]
+
+
+def _adaptive_table(bench, grid_table, stem):
+    """A finished adaptive sweep on disk, run with ``grid_table``'s classes as its runner."""
+    from taichi_grains.adaptive import adaptive_sweep
+
+    runner = bench.TableRunner(grid_table, "gamma", ["frequency"])
+    return adaptive_sweep(grid_table.base_config, str(stem), lo=5.0, hi=40.0, resolution=2.5,
+                          seeds=(grid_table.base_config.seed,), flicker_seeds=(),
+                          runner=runner, progress=False, strategy="staggered",
+                          frequency=grid_table.grid["frequency"])
+
+
+def test_a_finished_adaptive_table_is_compared_with_the_grid_without_a_replay(
+        bench, tmp_path, capsys):
+    base = bench.FIG3_PNG_CLASSES
+    grid = bench.write_synthetic(str(tmp_path / "grid"), base)
+    result = _adaptive_table(bench, grid, tmp_path / "adaptive")
+    assert bench.main([grid.path, "--adaptive-table", result.path]) == 0
+    out = capsys.readouterr().out
+    assert "(not a replay)" in out and "strategy staggered" in out
+    assert f"total: {result.n_runs} adaptive runs" in out and "edges agree 14/14" in out
+    assert ("MEETS it" in out) == (result.n_runs <= 35)  # 1/3 of the 105 lattice points
+    # The same table against a grid whose 70 Hz band sits two steps higher (30-32.5 instead
+    # of 22.5-25): exactly that band disagrees.
+    moved = bench.write_synthetic(str(tmp_path / "moved"),
+                                  _moved(base, 70.0, {30.0: 3, 32.5: 3}))
+    assert bench.main([moved.path, "--adaptive-table", result.path]) == 0
+    out = capsys.readouterr().out
+    assert "edges agree 13/14" in out and "DOES NOT MEET" in out
+    line70 = next(line for line in out.splitlines() if "frequency = 70.0" in line)
+    p3 = line70.split("|")[0]
+    assert "grid   30-32.5" in p3 and "adaptive   22.5-25" in p3 and "DIFFER" in p3
+
+
+def test_an_adaptive_table_over_another_lattice_is_refused(bench, tmp_path):
+    base = bench.FIG3_PNG_CLASSES
+    grid = bench.write_synthetic(str(tmp_path / "grid"), base)
+    result = _adaptive_table(bench, grid, tmp_path / "adaptive")
+    from taichi_grains.adaptive import adaptive_sweep
+
+    narrow = adaptive_sweep(grid.base_config, str(tmp_path / "narrow"), lo=5.0, hi=20.0,
+                            resolution=2.5, seeds=(grid.base_config.seed,), flicker_seeds=(),
+                            runner=bench.TableRunner(grid, "gamma", ["frequency"]),
+                            progress=False, frequency=grid.grid["frequency"])
+    assert bench.main([grid.path, "--adaptive-table", result.path]) == 0
+    with pytest.raises(SystemExit):
+        bench.main([grid.path, "--adaptive-table", narrow.path])
