@@ -7,9 +7,12 @@ this folder, each as its own ``main``), with one progress bar over the parts, an
 Fig. 3 runs as an adaptive sweep (``--adaptive`` of its scene, whose strategy is
 ``"staggered"``: the period-class changes along Gamma refined instead of the full grid), which,
 replayed on the committed Fig. 3 tables, finds the full grid's 14 band edges within one Gamma
-step with 35 of the stated table's 105 runs (1/3) and 39 of the closure table's. Fig. 4 runs its full grid by default: its
-13-point lines hold one-point bands and bands that move by several Gamma steps per parameter
-value, and the adaptive sweep missed some of them when replayed on the committed Fig. 4 result
+step with 35 of the stated table's 105 runs (1/3) and 39 of the closure table's; the
+whole-paper run of 2026-12-18 ran those 35 and found the 14 edges
+(``benchmarks/adaptive_vs_grid.py renders/fig3_stability --adaptive-table
+renders/fig3_stability_adaptive``). Fig. 4 runs its full grid by default: its 13-point lines
+hold one-point bands and bands that move by several Gamma steps per parameter value, and the
+adaptive sweep missed some of them when replayed on the committed Fig. 4 result
 (docs/performance.md#adaptive-sweeps); ``--adaptive-fig4`` runs it adaptively anyway.
 ``--full-grid`` runs both on their full grids. The two modes write different tables and the
 same PNG.
