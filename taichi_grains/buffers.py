@@ -29,8 +29,10 @@ import numpy as np
 
 # Below this size NumPy does not madvise either, and its allocator is the better choice.
 MAP_THRESHOLD_BYTES = 4 * 1024 * 1024
-# Back every page when the map is made (Linux); elsewhere a plain private anonymous map.
-MAP_FLAGS = mmap.MAP_PRIVATE | mmap.MAP_ANONYMOUS | getattr(mmap, "MAP_POPULATE", 0)
+# Back every page when the map is made (Linux). Elsewhere the default anonymous map: the
+# MAP_* constants exist on Unix only, and a Windows mmap takes no flags.
+MAP_OPTIONS = ({"flags": mmap.MAP_PRIVATE | mmap.MAP_ANONYMOUS | mmap.MAP_POPULATE}
+               if hasattr(mmap, "MAP_POPULATE") else {})
 
 
 def frame_buffer(shape, dtype, zeros: bool = False) -> np.ndarray:
@@ -45,4 +47,4 @@ def frame_buffer(shape, dtype, zeros: bool = False) -> np.ndarray:
     nbytes = int(np.prod(shape, dtype=np.int64)) * dtype.itemsize
     if nbytes < MAP_THRESHOLD_BYTES:
         return np.zeros(shape, dtype) if zeros else np.empty(shape, dtype)
-    return np.frombuffer(mmap.mmap(-1, nbytes, flags=MAP_FLAGS), dtype=dtype).reshape(shape)
+    return np.frombuffer(mmap.mmap(-1, nbytes, **MAP_OPTIONS), dtype=dtype).reshape(shape)

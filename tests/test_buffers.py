@@ -50,3 +50,14 @@ def test_a_large_buffer_is_resident_before_it_is_written():
     grown = _resident_bytes() - before
     assert grown >= 0.9 * nbytes, f"only {grown / 2**20:.1f} MiB of 64 MiB resident"
     assert not np.any(a[:: 1024])
+
+
+def test_without_map_populate_the_buffer_is_a_default_anonymous_map(monkeypatch):
+    # Where mmap has no MAP_POPULATE (Windows, macOS), no Unix-only flag is passed.
+    import taichi_grains.buffers as buffers
+
+    monkeypatch.setattr(buffers, "MAP_OPTIONS", {})
+    a = buffers.frame_buffer((MAP_THRESHOLD_BYTES // 4,), np.float32, zeros=True)
+    assert a.base is not None and not np.any(a)
+    a[:] = 2.0
+    assert a.sum(dtype=np.float64) == 2.0 * a.size
