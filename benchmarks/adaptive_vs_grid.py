@@ -182,7 +182,7 @@ def replay(table, along, line_keys, coarse_step, resolution, classes, flicker_se
     the yardstick of how far a band edge moves with the realisation alone: the report then
     also says whether the two grids agree within one grid step, and whether the adaptive
     edges agree with the other grid's."""
-    lo, hi, step = lattice_of(table.grid[along])
+    lo, hi, _ = lattice_of(table.grid[along])
     runner = TableRunner(table, along, line_keys)
     with tempfile.TemporaryDirectory() as tmp:
         result = adaptive_sweep(
@@ -353,9 +353,9 @@ def main(argv=None) -> int:
                      " seed")
     if args.adaptive_table:
         result = AdaptiveResult.load(args.adaptive_table)
-        if (result.along != args.along or result.line_keys != line_keys
-                or list(result.grid[args.along]) != list(table.grid[args.along])
-                or any(list(result.grid[k]) != list(table.grid[k]) for k in line_keys)):
+        keys = [args.along, *line_keys]
+        if ([result.along, *result.line_keys] != keys
+                or any(list(result.grid[k]) != list(table.grid[k]) for k in keys)):
             parser.error(f"--adaptive-table {args.adaptive_table!r}: its lines and lattice are"
                          " not the table's (the same line keys and values, and the same"
                          f" {args.along} values): give an adaptive sweep over the table's grid")
