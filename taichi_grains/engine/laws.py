@@ -7,7 +7,8 @@ The law is evaluated from ``(kind, p0, p1, p2)`` as packed by ``law.kernel_param
 * KIND_WET:      St = p0 v; e = p2 (1 - p1/St) if St >= p1 else 0   (p0 = rho d/(9 eta),
                  p1 = St_c, p2 = e_inf; paper Eq. 1)
 
-clamped to [0, 1], with ``v`` the normal approach speed [m/s].
+clamped to [0, 1], with ``v`` the normal approach speed [m/s]. ``impact_restitution`` adds the
+rest rule (docs/model.md#rest-rule): impacts slower than the rest velocity get e = 0.
 """
 
 import taichi as ti
@@ -27,6 +28,16 @@ def restitution(kind: ti.i32, p0: ti.f64, p1: ti.f64, p2: ti.f64, v: ti.f64) -> 
         if st >= p1 and st > 0.0:
             e = p2 * (1.0 - p1 / st)
     return ti.min(ti.max(e, 0.0), 1.0)
+
+
+@ti.func
+def impact_restitution(law, vn, v_rest):
+    """e_n [-] of an impact at normal speed ``vn`` [m/s] for ``law`` (a ``params.LawParams``),
+    0 below the rest velocity ``v_rest`` [m/s]."""
+    e = restitution(law.kind, law.p0, law.p1, law.p2, vn)
+    if vn < v_rest:
+        e = 0.0
+    return e
 
 
 def evaluate(kind: int, p0: float, p1: float, p2: float, speeds):

@@ -1,0 +1,149 @@
+"""One Gauss-Seidel sweep over the listed pairs, with the overlap correction (step 3 of a step).
+
+In list order (bottom row first, then x; engine/neighbours.py), each pair that overlaps and
+approaches gets the binary impulse of engine/pair_impulse.py, with e_n from the law at the
+normal speed of the velocities at the moment the pair is processed, so earlier impacts of the
+step count (docs/model.md#collision-order-and-sweeps).
+
+Overlap correction (docs/model.md#overlap-correction). ``backoff``: the pair goes back along
+its pre-impact relative path to the contact time tau and forward with the new velocities,
+r += (v' - v) tau (the relative motion within a step is a line under uniform gravity); for
+e = 1 this is the exact reflection, so no energy is created. ``push``: no back-off. In both
+modes a residual overlap is removed by moving both partners apart by half the overlap along n
+(centre of mass and potential energy unchanged); overlaps below 64 eps d^2 in r^2 (f64
+round-off, e.g. right after a back-off) are left alone.
+"""
+
+
+import numpy as np
+import taichi as ti
+
+from .friction import spin_factors
+from .laws import impact_restitution
+from .pair_impulse import contact_time, normal_velocity, rough_impulse, smooth_impulse
+from .state import Counter
+
+EPS64 = float(np.finfo(np.float64).eps)
+
+
+@ti.data_oriented
+class PairSweep:
+    """The pair sweep of one engine's systems (``state``; ``geometry``; ``walls``: the
+    ``WallCandidates`` that a moved particle is added to)."""
+
+    def __init__(self, state, geometry, wall_candidates):
+        self.s = state
+        self.g = geometry
+        self.walls = wall_candidates
+        self.d2 = geometry.d ** 2
+        self.push_tol = 64.0 * EPS64 * self.d2  # [m^2], ~1e-14 d^2
+
+    @ti.func
+    def _move_apart(self, b, p, q, ux, uz):
+        # p moves by +u, q by -u [m], x wrapped.
+        s = self.s
+        s.x[b, p] = ti.cast(self.g.wrap_x(s.x[b, p] + ux), s.real)
+        s.z[b, p] = ti.cast(s.z[b, p] + uz, s.real)
+        s.x[b, q] = ti.cast(self.g.wrap_x(s.x[b, q] - ux), s.real)
+        s.z[b, q] = ti.cast(s.z[b, q] - uz, s.real)
+
+    @ti.func
+    def sweep(self, b, dt, zw):
+        """One sweep over system ``b``'s listed pairs (step ``dt`` [s], bottom ``zw`` [m])."""
+        # The parameters are read once, in this order (the order of loads is part of the
+        # bit-exact result: docs/performance.md, trap 10).
+        s = self.s
+        q_ratio, q_mass, spin_pair = spin_factors(s.params[b].inertia_q, self.g.r)
+        self._sweep(b, dt, zw, s.params[b].e_t, s.params[b].v_rest, s.params[b].pair_law,
+                    s.params[b].backoff, s.params[b].pair_friction, q_ratio, q_mass, spin_pair)
+
+    @ti.func
+    def _sweep(self, b, dt, zw, e_t, v_rest, law, backoff, friction, q_ratio, q_mass,
+               spin_pair):
+        s = self.s
+        real = s.real
+        d = self.g.d
+        d2 = self.d2
+        # The sweep's counters stay in registers and go to the counter field once at the end:
+        # read-modify-writes of the field per pair cost ~6% of a wet step (measured).
+        max_ov = 0.0
+        ov_sum = 0.0
+        ov_count = 0.0
+        n_coll = 0.0
+        virial = 0.0
+        energy = 0.0
+        dt_margin = dt * (1.0 + 16.0 * EPS64)
+        for k in range(s.n_pairs[b]):
+            p = s.pair_p[b, k]
+            q = s.pair_q[b, k]
+            dx = self.g.min_image_x(ti.cast(s.x[b, p] - s.x[b, q], ti.f64))
+            dz = self.g.min_image_z(ti.cast(s.z[b, p] - s.z[b, q], ti.f64))
+            r2 = dx * dx + dz * dz
+            if r2 < d2:
+                dist = ti.sqrt(r2)
+                ov = d - dist
+                max_ov = ti.max(max_ov, ov)
+                ov_sum += ov
+                ov_count += 1.0
+                nx_ = 0.0
+                nz_ = 1.0
+                if dist > 0.0:
+                    inv = 1.0 / dist
+                    nx_ = dx * inv
+                    nz_ = dz * inv
+                g = ti.Vector([ti.cast(s.vx[b, p] - s.vx[b, q], ti.f64),
+                               ti.cast(s.vz[b, p] - s.vz[b, q], ti.f64)])
+                # Approaching iff g . dr < 0: the sign needs no square root, so the branch
+                # resolves early (and a pair at dr = 0 is only pushed apart, below).
+                gdr = g.dot(ti.Vector([dx, dz]))
+                if gdr < 0.0:
+                    n = ti.Vector([nx_, nz_])
+                    un = normal_velocity(g, n)
+                    vn = -un
+                    e = impact_restitution(law, vn, v_rest)
+                    j = ti.Vector([0.0, 0.0])
+                    if ti.static(s.rough):
+                        j, dw, loss = rough_impulse(g, n, un, e, s.w[b, p] + s.w[b, q],
+                                                    self.g.r, friction.mu, friction.beta0,
+                                                    q_ratio, q_mass, spin_pair)
+                        s.w[b, p] = ti.cast(s.w[b, p] + dw, real)
+                        s.w[b, q] = ti.cast(s.w[b, q] + dw, real)
+                        energy -= loss
+                    else:
+                        j, loss = smooth_impulse(g, n, un, e, e_t)
+                        energy -= loss
+                    s.vx[b, p] = ti.cast(s.vx[b, p] - j[0], real)
+                    s.vz[b, p] = ti.cast(s.vz[b, p] - j[1], real)
+                    s.vx[b, q] = ti.cast(s.vx[b, q] + j[0], real)
+                    s.vz[b, q] = ti.cast(s.vz[b, q] + j[1], real)
+                    n_coll += 1.0
+                    virial += d * 0.5 * (1.0 + e) * vn
+                    if backoff != 0:
+                        tau = contact_time(gdr, g, r2, d2, dt, dt_margin)
+                        self._move_apart(b, q, p, j[0] * tau, j[1] * tau)
+                        self.walls.note_moved(b, p, zw)
+                        self.walls.note_moved(b, q, zw)
+                        dx -= 2.0 * j[0] * tau
+                        dz -= 2.0 * j[1] * tau
+                        r2 = dx * dx + dz * dz
+                # After a back-off the pair is at contact up to round-off; a push of that size
+                # is noise, and testing for it exactly would be a coin flip for the branch
+                # predictor.
+                if r2 < d2 - self.push_tol:
+                    dist = ti.sqrt(r2)
+                    if dist > 0.0:
+                        nx_ = dx / dist
+                        nz_ = dz / dist
+                    half = 0.5 * (d - dist)
+                    self._move_apart(b, p, q, half * nx_, half * nz_)
+                    if ti.static(self.g.periodic_z):
+                        s.z[b, p] = ti.cast(self.g.wrap_z(s.z[b, p]), real)
+                        s.z[b, q] = ti.cast(self.g.wrap_z(s.z[b, q]), real)
+                    self.walls.note_moved(b, p, zw)
+                    self.walls.note_moved(b, q, zw)
+        s.counters[b, Counter.MAX_OVERLAP] = ti.max(s.counters[b, Counter.MAX_OVERLAP], max_ov)
+        s.bump(b, Counter.OVERLAP_SUM, ov_sum)
+        s.bump(b, Counter.OVERLAP_COUNT, ov_count)
+        s.bump(b, Counter.PAIR_COLLISIONS, n_coll)
+        s.bump(b, Counter.PAIR_VIRIAL, virial)
+        s.bump(b, Counter.PAIR_ENERGY, energy)

@@ -1,0 +1,254 @@
+"""The per-system state of a batch: its fields, and how it is loaded, read and restored.
+
+``SystemState`` owns every Taichi field of ``n_systems`` systems of up to ``max_particles``
+particles: positions x, z [m], velocities vx, vz [m/s], the spin w [rad/s] (rough engines
+only), the parameters (``params.SystemParams``), the counters, the status, and the
+bookkeeping of the neighbour list and the wall candidates. The physics modules read and write
+these fields; only this module moves them to and from NumPy.
+"""
+
+
+import numpy as np
+import taichi as ti
+
+from . import params as params_module
+from .checks import STATUS_OK
+from .geometry import container_z
+
+
+class Counter:
+    """Per-system counters, accumulated over the whole run: the column of each in
+    ``SystemState.counters`` (compile-time integers)."""
+
+    PAIR_COLLISIONS = 0       # binary impulses applied [-]
+    WALL_COLLISIONS = 1       # wall impulses applied [-]
+    PAIR_VIRIAL = 2           # sum of d |J|/m over pair impulses [m^2/s]
+    PAIR_ENERGY = 3           # kinetic energy change per mass from pair impulses [m^2/s^2]
+    WALL_ENERGY = 4           # kinetic energy change per mass from wall impulses [m^2/s^2]
+    CORRECTION_ENERGY = 5     # potential energy per mass added by wall clamps [m^2/s^2]
+    MAX_OVERLAP = 6           # largest pair overlap found before correction [m]
+    OVERLAP_SUM = 7           # sum of pair overlaps found [m]
+    OVERLAP_COUNT = 8         # number of overlapping pairs found [-]
+    MAX_WALL_PENETRATION = 9  # largest wall penetration found before correction [m]
+    LIST_REBUILDS = 10        # neighbour-list builds [-]
+
+
+# Their names in the run metadata, in column order.
+COUNTER_NAMES = tuple(name.lower() for name, _ in sorted(
+    ((k, v) for k, v in vars(Counter).items() if k.isupper()), key=lambda item: item[1]))
+
+# The bookkeeping besides positions and velocities that the next step depends on: the step
+# count (time, drive phase), the Verlet list and its reference positions, the x order of the
+# last build and the predicted common shift. Restoring it continues a run bit for bit.
+CHECKPOINT_KEYS = ("step", "x0", "z0", "x_order", "pair_p", "pair_q", "mean_shift", "mean_v")
+
+
+@ti.data_oriented
+class SystemState:
+    """Fields of ``n_systems`` systems with up to ``max_particles`` particles each.
+
+    ``real`` is the storage precision of positions, velocities and spins (``ti.f64`` or
+    ``ti.f32``); all arithmetic is in f64. ``pair_capacity`` is the length of the pair list.
+    """
+
+    def __init__(self, n_systems: int, max_particles: int, *, real, rough: bool,
+                 pair_capacity: int, n_rows: int):
+        self.B = int(n_systems)
+        self.NM = int(max_particles)
+        self.PM = int(pair_capacity)
+        self.real = real
+        self.rough = bool(rough)
+        self._fb = ti.FieldsBuilder()
+        self._allocate(n_rows)
+        self._snode_tree = self._fb.finalize()
+
+    def _allocate(self, n_rows: int):
+        B, NM, PM = self.B, self.NM, self.PM
+        fb = self._fb
+
+        def field(dtype, shape):
+            f = ti.field(dtype)
+            fb.dense(ti.ij if len(shape) == 2 else ti.ijk, shape).place(f)
+            return f
+
+        def vector(dtype, n):
+            f = ti.field(dtype)
+            fb.dense(ti.i, n).place(f)
+            return f
+
+        self.x = field(self.real, (B, NM))
+        self.z = field(self.real, (B, NM))
+        self.vx = field(self.real, (B, NM))
+        self.vz = field(self.real, (B, NM))
+        # Angular velocity about +y [rad/s]; only rough engines allocate and use it.
+        self.w = field(self.real, (B, NM)) if self.rough else None
+        # Positions at the last pair-list build [m] (the rebuild test's reference).
+        self.x0 = field(self.real, (B, NM))
+        self.z0 = field(self.real, (B, NM))
+        self.pair_p = field(ti.i32, (B, PM))
+        self.pair_q = field(ti.i32, (B, PM))
+        self.n_pairs = vector(ti.i32, B)  # < 0: build on the next step
+        # x order and x, z in that order, refreshed at each build; after the n sorted entries
+        # come ghost copies of the first ones shifted by L_x (the scan then needs no wrap test).
+        self.x_order = field(ti.i32, (B, 2 * NM + 1))
+        self.xs = field(ti.f64, (B, 2 * NM + 1))
+        self.zs = field(ti.f64, (B, 2 * NM + 1))
+        # Counting sort of the pairs by row: counts, then cursors, of the first and the second
+        # half of the candidate list (two independent chains of memory updates instead of one).
+        self.row_cursor1 = field(ti.i32, (B, n_rows))
+        self.row_cursor2 = field(ti.i32, (B, n_rows))
+        self.row_of = field(ti.i32, (B, NM))  # row of each particle at the last build
+        # Wall candidates (engine/wall_candidates.py): the particles the wall sweep visits,
+        # each once (wall_flag); n_wall < 0 means "make it on the next step". wall_ref: the
+        # predicted common z shift [m] and the container bottom [m] when it was made.
+        self.wall_list = field(ti.i32, (B, NM))
+        self.wall_flag = field(ti.i32, (B, NM))
+        self.n_wall = vector(ti.i32, B)
+        self.wall_ref = field(ti.f64, (B, 2))
+        # One slot more than the list: the branch-free compaction parks rejected candidates
+        # (and any overflow) there. Rows are filled only for the kept pairs.
+        self.scratch_p = field(ti.i32, (B, PM + 1))
+        self.scratch_q = field(ti.i32, (B, PM + 1))
+        self.scratch_row = field(ti.i32, (B, PM))
+        # Mean displacement since the last build and mean velocity after the last step [m], [m/s].
+        self.mean_shift = field(ti.f64, (B, 2))
+        self.mean_v = field(ti.f64, (B, 2))
+        self.params = params_module.SystemParams.field()
+        fb.dense(ti.i, B).place(self.params)
+        self.counters = field(ti.f64, (B, len(COUNTER_NAMES)))
+        self.step_count = vector(ti.i64, B)
+        self.status = vector(ti.i32, B)
+        self.status_particle = vector(ti.i32, B)
+        self.status_value = vector(ti.f64, B)
+        self.frames_left = vector(ti.i32, B)
+        self.frames_done = vector(ti.i32, B)
+
+    @ti.func
+    def bump(self, b, k, v):
+        """Add ``v`` to counter ``k`` of system ``b``."""
+        # Plain read-modify-write: `field[...] += v` inside the parallel systems loop would
+        # compile to an atomic (lock-prefixed) update, several times slower.
+        self.counters[b, k] = self.counters[b, k] + v
+
+    @ti.func
+    def bottom_now(self, geometry, b):
+        """The container bottom z_c [m] of system ``b`` at its last completed step (0 if z is
+        periodic)."""
+        zw = 0.0
+        if ti.static(not geometry.periodic_z):
+            t = ti.cast(self.step_count[b], ti.f64) * self.params[b].dt
+            zw = container_z(self.params[b].amplitude, self.params[b].omega, t)
+        return zw
+
+    # ------------------------------------------------------------------ host side
+    def load(self, systems: list[dict]):
+        """Set per-system state and parameters from host dicts (``BatchEngine.load``)."""
+        B, NM = self.B, self.NM
+        pos = np.zeros((B, NM, 2))
+        vel = np.zeros((B, NM, 2))
+        spin = np.zeros((B, NM))
+        frames = np.zeros(B, dtype=np.int32)
+        for b, s in enumerate(systems):
+            n = s["n"]
+            pos[b, :n] = s["position"]
+            vel[b, :n] = s["velocity"]
+            if s.get("angular_velocity") is not None:
+                if not self.rough:
+                    raise ValueError("a smooth engine (rough=False) cannot take spins")
+                spin[b, :n] = s["angular_velocity"]
+            frames[b] = s["frames"]
+        np_real = np.float64 if self.real == ti.f64 else np.float32
+        self.x.from_numpy(pos[:, :, 0].astype(np_real))
+        self.z.from_numpy(pos[:, :, 1].astype(np_real))
+        self.vx.from_numpy(vel[:, :, 0].astype(np_real))
+        self.vz.from_numpy(vel[:, :, 1].astype(np_real))
+        if self.rough:
+            self.w.from_numpy(spin.astype(np_real))
+        self.params.from_numpy(params_module.pack(systems, B))
+        self.counters.fill(0.0)
+        self.step_count.from_numpy(np.array([s.get("start_step", 0) for s in systems]
+                                             + [0] * (B - len(systems)), dtype=np.int64))
+        self.status.fill(STATUS_OK)
+        self.status_particle.fill(-1)
+        self.status_value.fill(0.0)
+        self.frames_left.from_numpy(frames)
+        self.frames_done.fill(0)
+        self.n_pairs.fill(-1)  # forces a neighbour-list build on the first step
+        self.n_wall.fill(-1)  # and a wall-candidate list
+        self.mean_shift.fill(0.0)
+        self.mean_v.fill(0.0)
+        self.restore([s.get("checkpoint") for s in systems])
+
+    def n_particles(self) -> np.ndarray:
+        """Particles per system (B,)."""
+        return self.params.n.to_numpy()
+
+    def checkpoint(self) -> list[dict]:
+        """Per system, the bookkeeping that continues a run exactly (plain lists, JSON-ready)."""
+        n = self.n_particles()
+        m = self.n_pairs.to_numpy()
+        step = self.step_count.to_numpy()
+        x0, z0, order = self.x0.to_numpy(), self.z0.to_numpy(), self.x_order.to_numpy()
+        pp, pq = self.pair_p.to_numpy(), self.pair_q.to_numpy()
+        shift, mv = self.mean_shift.to_numpy(), self.mean_v.to_numpy()
+        out = []
+        for b in range(self.B):
+            k = max(int(m[b]), 0)
+            out.append({"step": int(step[b]), "x0": x0[b, :n[b]].astype(float).tolist(),
+                        "z0": z0[b, :n[b]].astype(float).tolist(),
+                        "x_order": order[b, :n[b]].tolist(), "pair_p": pp[b, :k].tolist(),
+                        "pair_q": pq[b, :k].tolist(), "mean_shift": shift[b].tolist(),
+                        "mean_v": mv[b].tolist(), "built": int(m[b]) >= 0})
+        return out
+
+    def restore(self, checkpoints: list) -> None:
+        """Put back the bookkeeping of ``checkpoint()`` (None entries: a fresh start)."""
+        if not any(cp is not None for cp in checkpoints):
+            return
+        fields = {"x0": self.x0, "z0": self.z0, "x_order": self.x_order,
+                  "pair_p": self.pair_p, "pair_q": self.pair_q, "mean_shift": self.mean_shift,
+                  "mean_v": self.mean_v}
+        arrays = {name: f.to_numpy() for name, f in fields.items()}
+        step = self.step_count.to_numpy()
+        n_pairs = self.n_pairs.to_numpy()
+        for b, cp in enumerate(checkpoints):
+            if cp is None:
+                continue
+            missing = [k for k in CHECKPOINT_KEYS if k not in cp]
+            if missing:
+                raise ValueError(f"checkpoint of system {b} lacks {missing}")
+            step[b] = cp["step"]
+            for name in fields:
+                values = np.asarray(cp[name])
+                arrays[name][b, :len(values)] = values
+            n_pairs[b] = len(cp["pair_p"]) if cp.get("built", True) else -1
+        for name, f in fields.items():
+            f.from_numpy(arrays[name])
+        self.step_count.from_numpy(step)
+        self.n_pairs.from_numpy(n_pairs)
+
+    def arrays(self):
+        """Position (B, NM, 2) [m], velocity (B, NM, 2) [m/s] and angular velocity (B, NM)
+        [rad/s] (zeros for a smooth engine), float64."""
+        pos = np.stack([self.x.to_numpy(), self.z.to_numpy()], axis=-1).astype(np.float64)
+        vel = np.stack([self.vx.to_numpy(), self.vz.to_numpy()], axis=-1).astype(np.float64)
+        spin = (self.w.to_numpy().astype(np.float64) if self.rough
+                else np.zeros(pos.shape[:2]))
+        return pos, vel, spin
+
+    def counter_values(self) -> list[dict]:
+        """Per system, every counter by name (``COUNTER_NAMES``)."""
+        c = self.counters.to_numpy()
+        return [{name: float(c[b, k]) for k, name in enumerate(COUNTER_NAMES)}
+                for b in range(self.B)]
+
+    def pairs(self, b: int) -> np.ndarray:
+        """System ``b``'s pair list as the last step used it, (P, 2) int."""
+        m = max(int(self.n_pairs.to_numpy()[b]), 0)
+        return np.column_stack([self.pair_p.to_numpy()[b, :m], self.pair_q.to_numpy()[b, :m]])
+
+    def free(self):
+        """Release the fields (kernels that use them become unusable)."""
+        if self._snode_tree is not None:
+            self._snode_tree.destroy()
+            self._snode_tree = None
