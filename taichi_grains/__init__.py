@@ -12,7 +12,30 @@ from .placement import InitialState
 from .sweep import SweepResult, sweep
 from .trajectory import Trajectory
 
-__version__ = "0.1.0"
+
+def _version() -> str:
+    # The one place the version is written is pyproject.toml: the installed package's metadata
+    # carries it. A source tree that was never installed reads it from there; else 0+unknown.
+    from importlib import metadata
+
+    try:
+        return metadata.version("taichi_grains")
+    except metadata.PackageNotFoundError:
+        pass
+    import os
+    import re
+
+    pyproject = os.path.join(os.path.dirname(os.path.dirname(__file__)), "pyproject.toml")
+    try:
+        with open(pyproject, encoding="utf-8") as fh:
+            found = re.search(r'^version\s*=\s*"([^"]+)"', fh.read(), re.MULTILINE)
+    except OSError:
+        found = None
+    return found.group(1) if found else "0+unknown"
+
+
+__version__ = _version()
+"""The installed distribution's version (``importlib.metadata``; pyproject.toml is its source)."""
 
 __all__ = [
     "SimulationConfig",
