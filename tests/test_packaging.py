@@ -50,3 +50,14 @@ def test_the_package_is_marked_typed_and_ships_the_marker():
     assert os.path.isfile(os.path.join(ROOT, "taichi_grains", "py.typed"))
     assert "py.typed" in pyproject()["tool"]["setuptools"]["package-data"]["taichi_grains"]
 
+
+def test_the_citation_file_parses_and_names_this_version_and_the_paper():
+    yaml = pytest.importorskip("yaml")
+    cff = yaml.safe_load(read("CITATION.cff"))
+    assert cff["cff-version"] == "1.2.0" and cff["type"] == "software"
+    assert cff["version"] == pyproject()["project"]["version"]
+    assert cff["license"] == pyproject()["project"]["license"]
+    (paper,) = cff["references"]
+    assert " ".join(paper["title"].split()) == ("Role of cohesion in the formation of kink wave"
+                                                " fronts in vibrofluidized granular materials")
+    assert [a["family-names"] for a in paper["authors"]] == ["Yue", "Yan", "Huang"]
