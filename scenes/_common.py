@@ -48,11 +48,26 @@ QUICK_DURATION = 0.5
 QUICK_TRANSIENT = 0.2
 """--quick: transient skipped [s] (the paper's max(0.5 s, 35 cycles) would leave nothing)."""
 
-DEFAULT_OUT_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
-                               "renders")
+REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+"""The repository root (this folder's parent)."""
+
+DEFAULT_OUT_DIR = os.path.join(REPO, "renders")
 QUICK_OUT_DIR = os.path.join(DEFAULT_OUT_DIR, "quick")
 """--quick writes here (ignored by git) unless --out-dir is given: a smoke test never replaces
 the committed full-length figures."""
+
+
+def repo_relative(path: str, outside: str) -> str:
+    """``path`` as a written report names it: relative to the repository, with ``/``, when it lies
+    inside it, else ``outside`` (a placeholder the report explains): never the absolute path of
+    the machine that wrote it."""
+    try:
+        rel = os.path.relpath(os.path.abspath(path), REPO)
+    except ValueError:  # another drive (Windows)
+        return outside
+    if rel == os.pardir or rel.startswith(os.pardir + os.sep):
+        return outside
+    return rel.replace(os.sep, "/")
 
 
 REUSE_HELP = ("run every sweep point here, even one that a sweep table in the output folder"

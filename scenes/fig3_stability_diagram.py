@@ -52,7 +52,13 @@ import sys
 import time
 
 import numpy as np
-from _common import add_reuse_argument, add_seed_argument, reuse_from, seed_suffix
+from _common import (
+    add_reuse_argument,
+    add_seed_argument,
+    repo_relative,
+    reuse_from,
+    seed_suffix,
+)
 
 import taichi_grains as tg
 from taichi_grains.adaptive import STRATEGIES, band_edges
@@ -235,8 +241,10 @@ def main(argv=None) -> int:
         fig = adaptive_figure(result, model, lid, title, len(configs))
     else:
         fig = stability_diagram(result.rows, model=model, lid_touch=lid, title=title)
+    # The table's path in the repository; outside it, its name (it lies beside the figure).
     save_figure(fig, png + ".png", sources=base, labels=["base config"],
-                extra={"sweep": out + ".npz", "grid": grid, "single_particle_h": h,
+                extra={"sweep": repo_relative(out + ".npz", os.path.basename(out) + ".npz"),
+                       "grid": grid, "single_particle_h": h,
                        "adaptive": args.adaptive})
     print_bands(result, args.adaptive)
     for i, f in enumerate(model["frequency"]):

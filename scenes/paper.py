@@ -44,11 +44,14 @@ import importlib
 import io
 import json
 import os
+import re
 import sys
 import time
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
+
+from _common import repo_relative  # noqa: E402
 
 from taichi_grains.progress import progress_bar  # noqa: E402
 from taichi_grains.trajectory import atomic_write  # noqa: E402
@@ -70,8 +73,13 @@ PARTS = (
 )
 
 
-def part_argv(key: str, takes_model: bool, out_option: str, args) -> list[str]:
-    argv = [out_option, args.out_dir]
+OUTSIDE = "OUT"
+"""How the reports name an output folder outside the repository (they say so)."""
+
+
+def part_argv(key: str, takes_model: bool, out_option: str, args, out_dir=None) -> list[str]:
+    """The part's scene arguments; ``out_dir`` (default ``args.out_dir``) as the reports show it."""
+    argv = [out_option, out_dir or args.out_dir]
     if args.quick:
         argv.insert(0, "--quick")
     if takes_model and args.model != "stated":
@@ -134,6 +142,7 @@ def main(argv=None) -> int:
     if args.model == "closure":
         # The closure study and the kink scan cover both models already.
         parts = [p for p in parts if p[0] not in ("closure", "kinks")]
+    shown_out = repo_relative(args.out_dir, OUTSIDE)
     start = time.perf_counter()
     with progress_bar(len(parts), True, unit="part", desc="paper") as bar:
         for n, (key, what, module, takes_model, out_option) in enumerate(parts):
@@ -151,26 +160,49 @@ def main(argv=None) -> int:
                 importlib.import_module(module).main(scene_argv)
             seconds = time.perf_counter() - t0
             tail = [line for line in log.getvalue().splitlines() if line.startswith("wrote")]
+            shown_argv = part_argv(key, takes_model, out_option, args, shown_out)
             done[key] = {"what": what, "seconds": seconds, "command": f"scenes/{module}.py "
-                         + " ".join(scene_argv), "outputs": tail}
+                         + " ".join(shown_argv), "outputs": [
+                             shown_paths(line, args.out_dir, shown_out) for line in tail]}
             atomic_write(progress_path, lambda fh: fh.write(json.dumps(done, indent=1).encode()))
             print(f"[{key}] {what}: {seconds:.0f} s; " + "; ".join(tail), flush=True)
             bar.update_to(n + 1)
     total = time.perf_counter() - start
-    write_timing(args, done, total, tag)
+    write_timing(args, done, total, tag, shown_out)
     return 0
 
 
-def write_timing(args, done: dict, total: float, tag: str) -> None:
+def shown_paths(line: str, out_dir: str, shown_out: str) -> str:
+    """A scene's ``wrote ...`` line with each file it names in the output folder as the reports
+    show it (``shown_out/<name>``); other words unchanged."""
+    root = os.path.abspath(out_dir)
+
+    def shown(match) -> str:
+        path = os.path.abspath(match.group(0))
+        try:
+            inside = os.path.commonpath([path, root]) == root
+        except ValueError:  # another drive (Windows)
+            inside = False
+        if not (inside and os.path.isfile(path)):
+            return match.group(0)
+        return f"{shown_out}/" + os.path.relpath(path, root).replace(os.sep, "/")
+
+    return re.sub(r"[^\s,()]+", shown, line)
+
+
+def write_timing(args, done: dict, total: float, tag: str, shown_out: str) -> None:
     rows = [(k, d) for k, *_ in PARTS if (d := done.get(k))]
+    default_out = "renders/quick" if args.quick else "renders"
     lines = [f"# The whole paper, {args.model} model{' (QUICK smoke test)' if args.quick else ''}",
              "", "Written by `python scenes/paper.py"
              + (f" --model {args.model}" if args.model != "stated" else "")
              + (" --quick" if args.quick else "")
              + (" --full-grid" if args.full_grid else "")
-             + (" --adaptive-fig4" if getattr(args, "adaptive_fig4", False) else "") + "` on "
-             + time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()) + f", {os.cpu_count()} cores."
-             " A part finished in an earlier invocation keeps the time it took then.", "",
+             + (" --adaptive-fig4" if getattr(args, "adaptive_fig4", False) else "")
+             + (f" --out-dir {shown_out}" if shown_out != default_out else "") + "` on "
+             + time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()) + f", {os.cpu_count()} cores"
+             + (f" ({OUTSIDE}: a folder outside the repository)" if shown_out == OUTSIDE else "")
+             + ". A part finished in an earlier invocation keeps the time it took then.", "",
              "| part | wall time [s] | command |", "|---|---|---|"]
     lines += [f"| {d['what']} | {d['seconds']:.0f} | `{d['command']}` |" for _, d in rows]
     sum_parts = sum(d["seconds"] for _, d in rows)

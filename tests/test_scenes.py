@@ -161,7 +161,23 @@ def test_paper_one_command_resumes_finished_parts(tmp_path):
     timing = (tmp_path / "paper_timing.md").read_text()
     assert "Fig. 6 temperature" in timing and "QUICK" in timing
     assert_png(tmp_path / "fig6_temperature.png")
+    # The report names folders as the repository sees them, never this machine's paths.
+    report = timing + (tmp_path / "paper_timing.json").read_text()
+    assert str(tmp_path) not in report and "/tmp" not in report
+    assert "--out-dir OUT" in timing and "OUT: a folder outside the repository" in timing
+    outputs = json.loads((tmp_path / "paper_timing.json").read_text())["parts"]["fig6"]["outputs"]
+    assert outputs and all("OUT/fig6_temperature" in line for line in outputs)
     assert "finished before" in run_script("paper.py", *args).stdout
+
+
+def test_reports_name_paths_relative_to_the_repository(tmp_path, monkeypatch):
+    monkeypatch.syspath_prepend(SCENES)
+    common = importlib.import_module("_common")
+    inside = os.path.join(ROOT, "renders", "quick", "x.npz")
+    assert common.repo_relative(inside, "OUT") == "renders/quick/x.npz"
+    assert common.repo_relative(os.path.join(ROOT, "renders"), "OUT") == "renders"
+    assert common.repo_relative(str(tmp_path / "x.npz"), "x.npz") == "x.npz"
+    assert common.repo_relative(os.path.dirname(ROOT), "OUT") == "OUT"
 
 
 def test_kink_scan_quick(tmp_path):
