@@ -4,13 +4,16 @@ Importing the package does not import Taichi or initialise a backend; ``init`` (
 ``simulate``) does. Analysis, rendering and I/O work on NumPy arrays and saved trajectories.
 """
 
-from .adaptive import adaptive_sweep
+from . import _legacy_paths
 from .config import SimulationConfig
 from .errors import ConfigError, SimulationError
+from .io.trajectory import Trajectory
 from .laws import ConstantRestitution, CoulombFriction, DryRestitution, WetRestitution
-from .placement import InitialState
-from .sweep import SweepResult, sweep
-from .trajectory import Trajectory
+from .simulation.placement import InitialState
+from .studies.adaptive import adaptive_sweep
+from .studies.sweep import SweepResult, sweep
+
+_legacy_paths.install()  # taichi_grains.driver, .trajectory_io, ... of 0.1 still import
 
 
 def _version() -> str:
@@ -64,7 +67,7 @@ _SUBMODULES = ("analysis", "render", "reference", "progress")
 def __getattr__(name):
     # The driver pulls in Taichi; load it only when a user asks for it.
     if name in ("init", "simulate", "simulate_many", "stream"):
-        from . import driver
+        from .simulation import driver
 
         return getattr(driver, name)
     # tg.analysis, tg.render, tg.reference: imported on first use (none of them imports Taichi).

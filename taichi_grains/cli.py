@@ -9,7 +9,7 @@
   flags given on the command line override it.
 
   Output: ``.h5``/``.hdf5`` streams the frames into HDF5 as they are made
-  (``trajectory_io.simulate_to_file``): memory stays at one chunk, and whatever stops the run
+  (``simulation.to_file.simulate_to_file``): memory stays at one chunk, and whatever stops the run
   (Ctrl-C, an invalid state, a failed write, a kill) leaves the file with every frame written so
   far, marked ``complete = false`` with the reason in its metadata. This is the recommended
   output. ``.npz`` keeps the whole run in memory and writes it at the end (as before); if the
@@ -292,8 +292,8 @@ def _grid_from_args(a) -> dict:
 
 
 def _cmd_sweep(args) -> int:
-    from . import driver
-    from .sweep import sweep
+    from .simulation import driver
+    from .studies.sweep import sweep
 
     base = _config_from_args(args)
     grid = _grid_from_args(args)
@@ -325,9 +325,9 @@ def _read_config_file(path: str) -> SimulationConfig:
         raise ConfigError(f"--config {path} cannot be opened ({err}); expected"
                           f" {expected}.") from None
     if head[:2] == b"PK" or head.startswith(b"\x89HDF"):
-        from . import trajectory_io
+        from .io.files import file_info
 
-        return trajectory_io.file_info(path)["config"]
+        return file_info(path)["config"]
     try:
         with open(path, encoding="utf-8") as handle:
             data = json.load(handle)
@@ -428,10 +428,10 @@ def _kept(out: str, before) -> str:
         return "no frame was recorded, so nothing was written"
     if _stat(out) == before:
         return f"no frame was recorded; {out} is unchanged"
-    from . import trajectory_io
+    from .io.files import file_info
 
     try:
-        info = trajectory_io.file_info(out)
+        info = file_info(out)
     except ConfigError as err:
         return f"{out} cannot be read back: {err}"
     return (f"kept the {info['n_frames']} frames written before in {out} (marked complete ="
@@ -441,9 +441,9 @@ def _kept(out: str, before) -> str:
 def _strip_kept(message: str) -> str:
     """The driver's message without its pointer to ``error.trajectory`` (the CLI says where
     the frames went instead)."""
-    from .trajectory_io import _KEPT_SENTENCE
+    from .simulation.to_file import KEPT_SENTENCE
 
-    return message.replace(_KEPT_SENTENCE, "")
+    return message.replace(KEPT_SENTENCE, "")
 
 
 def _save_or_fallback(traj, path: str) -> tuple[str, str]:
@@ -468,12 +468,12 @@ def _report(n_frames, config, out, start) -> None:
 
 
 def _simulate_h5(config, out, args, start) -> int:
-    from . import trajectory_io
+    from .simulation import to_file
 
     options = {"compression": None} if args.compression == "none" else {}
     before = _stat(out)
     try:
-        trajectory_io.simulate_to_file(config, out, progress=not args.no_progress, **options)
+        to_file.simulate_to_file(config, out, progress=not args.no_progress, **options)
     except SimulationError as err:
         print(f"error: {err}", file=sys.stderr)
         return 1
@@ -488,21 +488,24 @@ def _simulate_h5(config, out, args, start) -> int:
 
 
 def _simulate_npz(config, out, args, start) -> int:
-    from . import driver, trajectory_io
+    from .io import format as io_format
+    from .io.recorder import FrameRecorder
+    from .simulation import driver
+    from .simulation.to_file import deferred_interrupt
 
-    recorder = trajectory_io.FrameRecorder(config)
+    recorder = FrameRecorder(config)
     partial = out[:-len(".npz")] + ".partial.npz"
     def on_chunk(*chunk):
         recorder(*chunk)
         interrupt.check()  # a Ctrl-C stops the run here, between chunks
 
     try:
-        with trajectory_io.deferred_interrupt() as interrupt:
+        with deferred_interrupt() as interrupt:
             info = driver.stream([config], on_chunk, progress=not args.no_progress,
                                  with_spin=True)[0]
     except KeyboardInterrupt:
         traj = recorder.trajectory({
-            "complete": False, "status": trajectory_io.STATUS_INTERRUPTED,
+            "complete": False, "status": io_format.STATUS_INTERRUPTED,
             "frames": recorder.n_frames, "resolved": config.resolved(),
             "message": f"interrupted (KeyboardInterrupt, e.g. Ctrl-C) after"
                        f" {recorder.n_frames} of {config.n_frames} frames"})
@@ -519,7 +522,7 @@ def _simulate_npz(config, out, args, start) -> int:
         return 130
     except Exception as err:  # a failure in the host side (memory, a bug): say so, keep frames
         traj = recorder.trajectory({
-            "complete": False, "status": trajectory_io.STATUS_FAILED,
+            "complete": False, "status": io_format.STATUS_FAILED,
             "frames": recorder.n_frames, "resolved": config.resolved(),
             "message": f"stopped by {type(err).__name__}: {err}"})
         if traj is not None and not isinstance(err, ConfigError):
@@ -528,7 +531,7 @@ def _simulate_npz(config, out, args, start) -> int:
                   f" recorded so far to {where}", file=sys.stderr)
         raise
     ok = info["status"] == 0
-    meta = driver._metadata(config, info)
+    meta = driver.run_metadata(config, info)
     meta.update(complete=ok, frames=recorder.n_frames)
     traj = recorder.trajectory(meta, info)
     try:
@@ -554,10 +557,10 @@ def _cmd_simulate(args) -> int:
     if args.compression is not None and fmt != "hdf5":
         raise ConfigError(f"--compression applies to .h5 outputs, not {args.out!r}.")
     if fmt == "hdf5":
-        from .trajectory_io import _check_free
+        from .io.hdf5 import check_free
 
-        _check_free(args.out)
-    from . import driver
+        check_free(args.out)
+    from .simulation import driver
 
     try:
         driver.init(arch=args.arch, threads=args.threads)
@@ -571,7 +574,7 @@ def _cmd_simulate(args) -> int:
 
 # ----------------------------------------------------------------------------- analyse, render
 def _load(args):
-    from .trajectory import Trajectory
+    from .io.trajectory import Trajectory
 
     traj = Trajectory.load(args.path, frames=args.frames)
     if traj.n_frames < 2:

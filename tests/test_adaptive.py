@@ -14,10 +14,10 @@ import math
 import filelock
 import numpy as np
 import pytest
-
-import taichi_grains as tg
 from taichi_grains.adaptive import AdaptiveResult, band_edges, grid_runs, plan_rounds
 from taichi_grains.sweep import SWEEP_KIND, SweepResult
+
+import taichi_grains as tg
 
 sweep_module = importlib.import_module("taichi_grains.sweep")
 

@@ -2,7 +2,6 @@
 
 import numpy as np
 import pytest
-
 from taichi_grains.buffers import MAP_THRESHOLD_BYTES, frame_buffer
 
 

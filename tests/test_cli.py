@@ -141,7 +141,7 @@ def fake_driver(monkeypatch):
 
     monkeypatch.setattr(driver, "init", lambda **kwargs: {})
     monkeypatch.setattr(driver, "stream", stream)
-    monkeypatch.setattr(driver, "_metadata", lambda c, info: {
+    monkeypatch.setattr(driver, "run_metadata", lambda c, info: {
         "status": info["status"], "message": info["message"], "steps": info["steps"]})
     return state
 
@@ -220,14 +220,16 @@ def test_a_failed_write_of_a_streamed_run_keeps_the_frames_before(tmp_path, caps
 def test_a_failed_npz_save_writes_the_run_to_the_temporary_folder(tmp_path, capsys, fake_driver,
                                                                   monkeypatch):
     out = str(tmp_path / "readonly" / "run.npz")
-    save = tio._save_npz
+    from taichi_grains.io import npz
+
+    save = npz.write
 
     def failing(traj, path):
         if os.fspath(path) == out:
             raise PermissionError(13, "Permission denied", out)
         return save(traj, path)
 
-    monkeypatch.setattr(tio, "_save_npz", failing)
+    monkeypatch.setattr(npz, "write", failing)
     spare = tmp_path / "spare"
     spare.mkdir()
     monkeypatch.setattr("tempfile.tempdir", str(spare))

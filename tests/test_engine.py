@@ -145,10 +145,11 @@ def test_moving_wall_impacts_match_the_exact_event_driven_ball(vz0):
 
 
 def test_neighbour_list_matches_brute_force():
+    from taichi_grains.placement import initial_state
+
     from taichi_grains import driver
     from taichi_grains.engine import BatchEngine
     from taichi_grains.engine.batch import SKIN
-    from taichi_grains.placement import initial_state
 
     tg.init()
     c = tg.SimulationConfig(duration=0.02, restitution=tg.DryRestitution())
@@ -177,9 +178,10 @@ def test_verlet_list_between_builds_misses_no_contact(law):
     contact would show as an
     unlisted pair closer than d.
     """
+    from taichi_grains.placement import initial_state
+
     from taichi_grains import driver
     from taichi_grains.engine import BatchEngine
-    from taichi_grains.placement import initial_state
 
     tg.init()
     c = tg.SimulationConfig(duration=0.06, restitution=law)

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from conftest import D
 from scipy.spatial import cKDTree
+from taichi_grains.placement import PLACEMENT_GAP
 
 import taichi_grains as tg
 from taichi_grains import driver
@@ -18,7 +19,6 @@ from taichi_grains.engine.batch import (
     STATUS_NAN,
     STATUS_PAIR_OVERFLOW,
 )
-from taichi_grains.placement import PLACEMENT_GAP
 
 # Stated tolerances, in diameters.
 E0_OVERLAP_TOL = 0.10        # recorded frames, e = 0 at Gamma = 60, default dt
@@ -273,9 +273,10 @@ def test_a_nan_stops_the_engine_before_the_frame_is_recorded():
     """Engine level (the public API validates inputs): a NaN velocity put into one particle
     stops that system with STATUS_NAN naming the particle within CHECK_EVERY steps; the frame
     is not recorded, and a healthy system in the same batch runs on."""
+    from taichi_grains.placement import initial_state
+
     from taichi_grains.engine import BatchEngine
     from taichi_grains.engine.batch import CHECK_EVERY
-    from taichi_grains.placement import initial_state
 
     tg.init()
     c = tg.SimulationConfig(n_particles=50, width=40 * D, duration=0.01)

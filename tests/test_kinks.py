@@ -464,13 +464,13 @@ def test_time_space_plot_and_snapshot_carry_the_fronts_and_region_labels(tmp_pat
 def test_sweep_kink_columns_keep_frames_with_an_empty_compartment():
     """A dense cluster beside a gas leaves compartments empty (NaN) in some frames; the sweep's
     kink columns must still analyse those frames (dropping them left nothing to analyse)."""
-    from taichi_grains.sweep import _kink_columns
+    from taichi_grains.studies.reduce import kink_columns
 
     z, t = layer(2.0, half_and_half)
     z[::3, 7] = np.nan  # compartment 7 empty in every third frame
     z[:, 30] = np.nan   # compartment 30 always empty
     cfg = tg.SimulationConfig(frames_per_cycle=M, frequency=F_D)
     frames = np.arange(len(t))
-    cols = _kink_columns(cfg, z, frames, start=0)
+    cols = kink_columns(cfg, z, frames, start=0)
     assert cols["kink_has_period"] and cols["kink_fronts"] == 2
     assert cols["kink_fraction"] == pytest.approx(1.0, abs=0.05)

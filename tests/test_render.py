@@ -378,6 +378,7 @@ def adaptive_result(tmp_path_factory):
 def test_adaptive_stability_diagram_shows_the_runs_the_lattice_and_the_edges(adaptive_result,
                                                                               tmp_path):
     from taichi_grains.adaptive import band_edges
+
     from taichi_grains.render.diagram import adaptive_points, adaptive_stability_diagram
 
     points = adaptive_points(adaptive_result)
@@ -436,6 +437,7 @@ def test_adaptive_stability_diagram_rings_the_points_with_persistent_kinks(tmp_p
 
 def test_adaptive_threshold_panels_draw_edges_errors_and_runs(adaptive_result, tmp_path):
     from taichi_grains.adaptive import band_edges
+
     from taichi_grains.render.diagram import adaptive_points, adaptive_threshold_panels
 
     edges = band_edges(adaptive_result, "frequency", period=3)

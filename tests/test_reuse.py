@@ -13,7 +13,8 @@ import numpy as np
 import pytest
 
 import taichi_grains as tg
-from taichi_grains.sweep import TIMING_COLUMNS, _reduce_point
+from taichi_grains.studies.reduce import reduce_point
+from taichi_grains.studies.table_format import TIMING_COLUMNS
 
 D = 0.8e-3
 BASE = tg.SimulationConfig(n_particles=60, width=40 * D, duration=0.3)
@@ -99,14 +100,14 @@ LONG = BASE.replace(duration=2.0)  # synthetic runs only: long enough to classif
 def _synthetic_record(c, transient, criterion) -> dict:
     """What sweep.run_batch would give for a synthetic z_cm(t) (no simulation): a drive-frequency
     oscillation, with an f_d/3 component where Gamma is 20-25 (a period-3 band), reduced by the
-    sweep's own _reduce_point, so the row follows from the series as a real one does."""
+    sweep's own reduce_point, so the row follows from the series as a real one does."""
     t = np.arange(c.n_frames) * c.frame_interval
     third = 0.5 if 20.0 <= c.gamma <= 25.0 else 0.0
     zcm = 1e-3 * (np.cos(2 * np.pi * c.frequency * t)
                   + third * np.cos(2 * np.pi * c.frequency / 3 * t))
     tt = np.full(c.n_frames, 0.1 + 0.01 * c.gamma)
     info = {"status": 0, "message": "", "frames": c.n_frames, "steps": 0}
-    rec = _reduce_point(c, info, zcm, tt, None, None, transient, dict(criterion))
+    rec = reduce_point(c, info, zcm, tt, None, None, transient, dict(criterion))
     rec["row"]["wall_seconds"] = 1.0
     return rec
 
@@ -151,7 +152,8 @@ def test_a_copy_must_follow_from_its_series_and_hold_the_same_config(tmp_path):
     are run again, and so is a point whose series file now holds another config (the source
     was rewritten after the index was built) or is missing (a table kept as its CSV)."""
     from taichi_grains.reuse import reuse_index
-    from taichi_grains.sweep import _series_path
+
+    from taichi_grains.studies.table import series_path
 
     def runner(configs, transient=None, criterion=None, **_):
         return [_synthetic_record(c, transient, criterion) for c in configs]
@@ -170,7 +172,7 @@ def test_a_copy_must_follow_from_its_series_and_hold_the_same_config(tmp_path):
     index._points[first.to_json()][2]["T_mean"] += 1e-9
     assert index.record(first) is None
     # The series file of another point put in place of this one's.
-    a, b = _series_path(src.path, rows[1]["index"]), _series_path(src.path, rows[2]["index"])
+    a, b = series_path(src.path, rows[1]["index"]), series_path(src.path, rows[2]["index"])
     with open(b, "rb") as handle:
         other = handle.read()
     with open(a, "wb") as handle:

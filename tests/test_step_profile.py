@@ -2,12 +2,12 @@
 
 import numpy as np
 import pytest
+from taichi_grains.placement import initial_state
 
 import taichi_grains as tg
 from taichi_grains import driver
 from taichi_grains.engine import BatchEngine
 from taichi_grains.engine.batch import PROFILE_PARTS
-from taichi_grains.placement import initial_state
 
 
 def _engine(config):

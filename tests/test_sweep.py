@@ -21,13 +21,14 @@ from pathlib import Path
 import filelock
 import numpy as np
 import pytest
+from taichi_grains.sweep import SWEEP_KIND, TIMING_COLUMNS, SweepResult
 
 import taichi_grains as tg
 from taichi_grains.reference import orbit_period, takeoff_phase
-from taichi_grains.sweep import SWEEP_KIND, TIMING_COLUMNS, SweepResult
 
 # The module (``tg.sweep`` and ``taichi_grains.sweep`` as an attribute are the function).
 sweep_module = importlib.import_module("taichi_grains.sweep")
+from taichi_grains.studies.values import column_value  # noqa: E402
 
 D = 0.8e-3
 ROOT = Path(__file__).resolve().parents[1]
@@ -252,7 +253,7 @@ def _fake_table(stem, rows_done=(0, 1, 2, 3), grid=FAKE_GRID):
     for i in rows_done:
         values = sweep_module._point_values(grid, i)
         row = {"index": i}
-        row.update({k: sweep_module._column_value(v) for k, v in values.items()})
+        row.update({k: column_value(v) for k, v in values.items()})
         row.update(status=0, message="", period=1, T_mean=math.nan if i == 0 else 0.5 * i,
                    T_std=math.inf, wall_seconds=1.0)
         rows.append(row)
@@ -294,7 +295,7 @@ def test_friction_grid_values_round_trip_through_the_table(tmp_path):
     friction = tg.CoulombFriction(mu=0.4, beta0=0.2)
     encoded = json.loads(json.dumps(sweep_module._encode_value(friction)))
     assert sweep_module._decode_value(encoded) == friction
-    assert sweep_module._column_value(friction) == "coulomb mu=0.4 beta0=0.2"
+    assert column_value(friction) == "coulomb mu=0.4 beta0=0.2"
     stem = str(tmp_path / "rough")
     _fake_table(stem)
     result = SweepResult.load(stem)
@@ -444,7 +445,7 @@ def _typed_rows():
     for i in range(4):
         values = sweep_module._point_values(grid, i)
         row = {"index": i}
-        row.update({k: sweep_module._column_value(v) for k, v in values.items()})
+        row.update({k: column_value(v) for k, v in values.items()})
         row.update(status=0, message="" if i else "a, \"quoted\" message", period=2 + i % 2,
                    passing=str(2 + i % 2), label="007", steps=np.int64(10 * i),
                    T_mean=np.float64(0.5) if i else math.nan, T_std=math.inf,

@@ -12,7 +12,7 @@ import numpy as np
 FRAMES = ("lab", "container")
 
 
-def _check_frame(frame: str) -> None:
+def check_frame(frame: str) -> None:
     if frame not in FRAMES:
         raise ValueError(f"frame = {frame!r} is invalid: it must be one of {FRAMES}.")
 
@@ -46,7 +46,7 @@ def com_height(position_z, container_z=None, frame: str = "lab") -> np.ndarray:
     -------
     (F,) float64 array [m].
     """
-    _check_frame(frame)
+    check_frame(frame)
     z = _z_of(position_z)
     zcm = np.mean(z, axis=1, dtype=np.float64)
     if frame == "container":

@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .centre_of_mass import _check_frame
+from .centre_of_mass import check_frame
 
 N_COMPARTMENTS = 50
 """The paper's number of compartments N_c [-]."""
@@ -102,7 +102,7 @@ def compartment_com_height(position, width: float, container_z=None,
     -------
     (F, N_c) float64 [m], NaN where a strip is empty.
     """
-    _check_frame(frame)
+    check_frame(frame)
     position = np.asarray(position)
     if position.ndim != 3 or position.shape[2] != 2:
         raise ValueError(f"position has shape {position.shape}: expected (F, N, 2).")

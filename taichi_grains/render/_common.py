@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..config import SimulationConfig
-from ..trajectory import Trajectory
+from ..io.trajectory import Trajectory
 
 UNITS = ("mm", "d", "m")
 

@@ -34,7 +34,8 @@ import os
 
 import numpy as np
 
-from ..trajectory import Trajectory, atomic_path
+from ..io.atomic import atomic_path
+from ..io.trajectory import Trajectory
 from .metadata import provenance, provenance_json, write_sidecar
 
 FRAMES = ("container", "lab")

@@ -31,8 +31,9 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from ..config import SimulationConfig
+from ..io.atomic import atomic_write
+from ..io.trajectory import Trajectory
 from ..jsonutil import jsonable
-from ..trajectory import Trajectory, atomic_write
 
 PNG_KEY = "taichi_grains"
 """Name of the PNG text chunk that holds the provenance JSON."""

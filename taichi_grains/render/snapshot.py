@@ -15,7 +15,7 @@ import numpy as np
 from matplotlib.collections import EllipseCollection
 
 from ..analysis.compartments import N_COMPARTMENTS, compartment_centres, compartment_com_height
-from ..trajectory import Trajectory
+from ..io.trajectory import Trajectory
 from ._common import Scene, length_scale, scene_of
 from .metadata import new_figure, save_figure, title_parameters
 

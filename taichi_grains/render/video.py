@@ -22,7 +22,8 @@ import warnings
 
 import numpy as np
 
-from ..trajectory import Trajectory, atomic_path
+from ..io.atomic import atomic_path
+from ..io.trajectory import Trajectory
 from ._common import scene_of
 from .metadata import provenance, provenance_json, write_sidecar
 

@@ -95,28 +95,23 @@ import os
 from collections import Counter
 from collections.abc import Callable, Mapping, Sequence
 
-from .config import SimulationConfig
-from .errors import ConfigError
-from .progress import progress_bar
-from .sweep import (
+from ..config import SimulationConfig
+from ..errors import ConfigError
+from ..jsonutil import dumps
+from ..progress import progress_bar
+from .batches import default_batch_size, geometry_batches, run_batches
+from .reduce import run_batch
+from .table import (
     SweepResult,
-    _check_grid,
-    _column_value,
-    _dumps,
-    _hash,
-    _lock,
-    _meta,
-    _point_values,
-    _python_scalar,
-    _resumed_rows,
-    _stem,
-    _write_series,
-    _write_tables,
-    default_batch_size,
-    geometry_batches,
-    run_batch,
-    run_batches,
+    meta_hash,
+    resumed_rows,
+    table_lock,
+    table_meta,
+    table_stem,
+    write_series,
+    write_tables,
 )
+from .values import check_grid, column_value, point_values, python_scalar
 
 __all__ = ["ADAPTIVE_VERSION", "DEFAULT_COARSE_FACTOR", "AdaptiveResult", "adaptive_sweep",
            "band_edges", "grid_runs"]
@@ -518,7 +513,7 @@ def _fail(name: str, value, rule: str, fix: str) -> ConfigError:
 
 
 def _number(name: str, value) -> float | int:
-    value = _python_scalar(value)
+    value = python_scalar(value)
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
         raise _fail(name, value, "it must be a finite number", f"give e.g. {name}=2.5")
     return value
@@ -533,7 +528,7 @@ def _multiple(x: float, unit: float) -> int | None:
 
 def _seed_tuple(name: str, value, allow_empty: bool) -> tuple:
     try:
-        seeds = tuple(_python_scalar(s) for s in value)
+        seeds = tuple(python_scalar(s) for s in value)
     except TypeError:
         raise _fail(name, value, "it must be a tuple of integer seeds",
                     f"give e.g. {name}=(1,)") from None
@@ -616,14 +611,14 @@ def _check_arguments(base, along, lo, hi, coarse_step, resolution, seeds, flicke
                     f" {seeds}", "give flicker seeds that are not in seeds")
     if classes is not None:
         try:
-            classes = tuple(sorted({int(_python_scalar(c)) for c in classes}))
+            classes = tuple(sorted({int(python_scalar(c)) for c in classes}))
             ok = classes and all(not isinstance(c, bool) and c >= 1 for c in classes)
         except (TypeError, ValueError):
             ok = False
         if not ok:
             raise _fail("classes", classes, "it must be None (every period its own class) or a"
                         " non-empty tuple of periods >= 1", "give e.g. classes=(2, 3)")
-    lines = _check_grid(base, lines) if lines else {}
+    lines = check_grid(base, lines) if lines else {}
     lattice = _lattice(lo, hi, resolution)
     grid = dict(lines)
     grid[along] = list(lattice)
@@ -876,7 +871,7 @@ def band_edges(result: AdaptiveResult, line_key: str | None = None, period: int 
     lattice = result.grid[along]
     resolution = result.adaptive["resolution"]
     points = [p for p in result.points() if all(p[k] == v for k, v in where.items())]
-    line_values = ([_column_value(v) for v in result.grid[line_key]] if line_key else [None])
+    line_values = ([column_value(v) for v in result.grid[line_key]] if line_key else [None])
     out = {}
     for lv in line_values:
         pts = [p for p in points if line_key is None or p[line_key] == lv]
@@ -1035,7 +1030,7 @@ def adaptive_sweep(base_config: SimulationConfig, out: str | os.PathLike, *,
     plan, grid, adaptive = _check_arguments(base_config, along, lo, hi, coarse_step,
                                             resolution, seeds, flicker_seeds, classes, lines,
                                             strategy, tolerance, neighbour_keys)
-    criterion = {k: _python_scalar(v) for k, v in dict(criterion or {}).items()}
+    criterion = {k: python_scalar(v) for k, v in dict(criterion or {}).items()}
     criterion.setdefault("max_period", 4)
     for key, value in criterion.items():
         if isinstance(value, float) and not math.isfinite(value):
@@ -1059,12 +1054,12 @@ def adaptive_sweep(base_config: SimulationConfig, out: str | os.PathLike, *,
     task_options = {"transient": transient, "criterion": criterion,
                     "height_stride": height_stride, "n_compartments": int(n_compartments)}
     options = dict(task_options, adaptive=adaptive)
-    stem = _stem(out)
-    meta = json.loads(_dumps(_meta(base_config, grid, options)))
-    digest = _hash(meta)
+    stem = table_stem(out)
+    meta = json.loads(dumps(table_meta(base_config, grid, options)))
+    digest = meta_hash(meta)
 
     # Build (and so validate) the config of every lattice point before anything runs.
-    from .analysis.steady import default_transient
+    from ..analysis.steady import default_transient
 
     configs: dict[int, SimulationConfig] = {}
     n_seeds = len(plan.all_seeds)
@@ -1072,7 +1067,7 @@ def adaptive_sweep(base_config: SimulationConfig, out: str | os.PathLike, *,
         for k in range(plan.n_k):
             for s in range(n_seeds):
                 index = plan.index(line, k, s)
-                values = _point_values(grid, index)
+                values = point_values(grid, index)
                 try:
                     c = base_config.replace(**values)
                 except ConfigError as err:
@@ -1088,7 +1083,7 @@ def adaptive_sweep(base_config: SimulationConfig, out: str | os.PathLike, *,
     from .reuse import reuse_index
 
     sources = reuse_index(reuse, task_options, exclude=stem)
-    lock = _lock(stem)
+    lock = table_lock(stem)
     try:
         return _run_locked(stem, meta, digest, grid, plan, configs, batch_size, progress,
                            executor, runner or run_batch, task_options, sources)
@@ -1106,9 +1101,9 @@ def _run_locked(stem, meta, digest, grid, plan, configs, batch_size, progress, e
                               " tg.sweep table, and resuming would mix it with adaptive runs."
                               " Use another out path for the adaptive sweep.")
 
-    exists, rows = _resumed_rows(stem, meta, "adaptive_sweep", adaptive_only)
+    exists, rows = resumed_rows(stem, meta, "adaptive_sweep", adaptive_only)
     if not exists:
-        _write_tables(stem, meta, digest, rows)
+        write_tables(stem, meta, digest, rows)
     finished = {r["index"]: plan.label(r) for r in rows}
 
     from .reuse import copy_finished
@@ -1130,16 +1125,16 @@ def _run_locked(stem, meta, digest, grid, plan, configs, batch_size, progress, e
                                       f" records for {len(batch)} configs; it must return one"
                                       " per config, in order.")
                 for (i, _), rec in zip(batch, records):
-                    _check_record(i, _point_values(grid, i), rec)
+                    _check_record(i, point_values(grid, i), rec)
                 for (i, role), rec in zip(batch, records):
-                    _write_series(stem, i, configs[i], rec.get("series", {}))
+                    write_series(stem, i, configs[i], rec.get("series", {}))
                     row = {"index": i}
-                    row.update({k: _column_value(v) for k, v in _point_values(grid, i).items()})
+                    row.update({k: column_value(v) for k, v in point_values(grid, i).items()})
                     row.update(rec["row"])
                     row.update(adaptive_round=number, adaptive_role=role)
                     rows.append(row)
                     finished[i] = plan.label(row)
-                _write_tables(stem, meta, digest, rows)
+                write_tables(stem, meta, digest, rows)
                 bar.update_to(len(finished))
 
             # Points other tables ran (reuse=) are copied; the rest run, in batches.
@@ -1171,7 +1166,7 @@ def _check_record(index: int, values: Mapping, record) -> None:
                           f" {missing} (it has {sorted(row)}); the runner contract:"
                           f" {RUNNER_CONTRACT}.")
     for key in ("status", "period"):
-        value = _python_scalar(row[key])
+        value = python_scalar(row[key])
         if isinstance(value, bool) or not isinstance(value, int):
             raise ConfigError(f"adaptive_sweep: the runner's row for point {index} has"
                               f" {key}={row[key]!r}, not an integer; the runner contract:"

@@ -49,8 +49,8 @@ import math
 import os
 from collections.abc import Callable, Mapping, Sequence
 
-from .config import ENGINE_REVISION, SimulationConfig
-from .errors import ConfigError
+from ..config import ENGINE_REVISION, SimulationConfig
+from ..errors import ConfigError
 
 __all__ = ["ReuseIndex", "copy_finished", "reuse_index"]
 
@@ -65,10 +65,10 @@ def _run_columns(criterion: Mapping) -> frozenset:
     ``wall_seconds``), found without a simulation: a failed, empty run gives the same keys."""
     import numpy as np
 
-    from .sweep import _reduce_point
+    from .reduce import reduce_point
 
     empty = np.zeros(0)
-    rec = _reduce_point(SimulationConfig(), {"status": 1, "message": "", "frames": 0,
+    rec = reduce_point(SimulationConfig(), {"status": 1, "message": "", "frames": 0,
                                              "steps": 0}, empty, empty, None, None, None,
                         dict(criterion))
     return frozenset(rec["row"]) | {"wall_seconds"}
@@ -76,7 +76,7 @@ def _run_columns(criterion: Mapping) -> frozenset:
 
 def _table_stems(entry) -> list[str]:
     """Sweep-table stems named by one ``reuse`` entry (a table or a folder)."""
-    from .sweep import _stem
+    from .table import table_stem
 
     path = os.fspath(entry)
     if os.path.isdir(path):
@@ -86,9 +86,9 @@ def _table_stems(entry) -> list[str]:
             for name in glob.glob(pattern, recursive=True):
                 if any(part.endswith(".points") for part in name.split(os.sep)):
                     continue
-                found.add(_stem(name))
+                found.add(table_stem(name))
         return sorted(found)
-    stem = _stem(path)
+    stem = table_stem(path)
     if not (os.path.exists(stem + ".npz") or os.path.exists(stem + ".csv")):
         raise ConfigError(f"reuse={entry!r} is invalid: there is no sweep table ({stem}.npz or"
                           f" {stem}.csv) and no folder at that path. Give the stem of a finished"
@@ -122,7 +122,7 @@ class ReuseIndex:
         there is none, its series file is missing or unreadable, holds another config (the
         table was rewritten since the index was built), or the row does not follow from the
         series with today's analysis code (``_consistent``)."""
-        from .sweep import read_series
+        from .table import read_series
 
         hit = self._points.get(config.to_json())
         if hit is None:
@@ -177,7 +177,7 @@ def _consistent(config: SimulationConfig, row: Mapping, series: Mapping,
     (``sweep._reduce_point``), and so are the kink columns where the stored heights are the
     ones they are computed from (``height_stride == KINK_STRIDE``). A row written by an older
     analysis (another ``classify_period`` default, another transient rule) is not copied."""
-    from .sweep import KINK_STRIDE, _reduce_point
+    from .reduce import KINK_STRIDE, reduce_point
 
     if "zcm" not in series or "T_rescaled" not in series:
         return False
@@ -186,7 +186,7 @@ def _consistent(config: SimulationConfig, row: Mapping, series: Mapping,
     shared = options.get("height_stride") == KINK_STRIDE and heights is not None
     info = {"status": row["status"], "message": row["message"], "frames": row["n_frames"],
             "steps": row["steps"]}
-    again = _reduce_point(config, info, series["zcm"], series["T_rescaled"], heights, frames,
+    again = reduce_point(config, info, series["zcm"], series["T_rescaled"], heights, frames,
                           options.get("transient"), dict(options.get("criterion") or {}),
                           heights if shared else None, frames if shared else None)["row"]
     return all(_same(row[k], again[k]) for k in again
@@ -196,9 +196,9 @@ def _consistent(config: SimulationConfig, row: Mapping, series: Mapping,
 def _read_source(stem: str):
     """``(grid, base config, analysis options, engine revision, rows)`` of a sweep table;
     raises ``ConfigError`` (a damaged table, one from another version) or ``OSError``."""
-    from .sweep import _read_table
+    from .table import read_table
 
-    meta, rows = _read_table(stem)
+    meta, rows = read_table(stem)
     try:
         grid = {k: v for k, v in meta["grid"]}
         base = SimulationConfig.from_dict(meta["base_config"])
@@ -222,7 +222,8 @@ def reuse_index(reuse, options: Mapping, exclude: str | None = None) -> ReuseInd
     holding a config wins; every copy of a config is the same run, so which one is copied does
     not matter.
     """
-    from .sweep import _point_values, _stem
+    from .table import table_stem
+    from .values import point_values
 
     if reuse is None:
         return None
@@ -235,7 +236,7 @@ def reuse_index(reuse, options: Mapping, exclude: str | None = None) -> ReuseInd
                               " or a list of paths (sweep-table stems or folders), or None.")
     wanted = {k: options.get(k) for k in ANALYSIS_OPTIONS}
     columns = _run_columns(wanted.get("criterion") or {})
-    skip = os.path.realpath(_stem(exclude)) if exclude is not None else None
+    skip = os.path.realpath(table_stem(exclude)) if exclude is not None else None
     points: dict = {}
     for entry in entries:
         explicit = not os.path.isdir(os.fspath(entry))
@@ -251,7 +252,7 @@ def reuse_index(reuse, options: Mapping, exclude: str | None = None) -> ReuseInd
                     if set(row) - set(_PLACE_COLUMNS) - set(grid) != columns:
                         continue
                     index = int(row["index"])
-                    found.append((base.replace(**_point_values(grid, index)).to_json(),
+                    found.append((base.replace(**point_values(grid, index)).to_json(),
                                   (stem, index, row)))
             except (ConfigError, OSError, KeyError, TypeError, ValueError, IndexError) as err:
                 if explicit:

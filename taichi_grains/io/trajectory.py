@@ -3,69 +3,24 @@
 Pure NumPy; no Taichi. ``save`` writes an ``.npz``, or HDF5 for a ``.h5``/``.hdf5`` name, with the
 config (JSON), the run metadata and the kind tag ``"taichi_grains.trajectory"`` embedded,
 atomically (a temporary file renamed into place) so an interrupted save never leaves a broken file.
-``load`` reads both formats and can read a range of frames. The formats, the streaming
-``TrajectoryWriter`` (frames written as they are made) and ``simulate_to_file`` are in
-``taichi_grains.trajectory_io``.
+``load`` reads both formats and can read a range of frames. The formats are ``io/npz.py`` and
+``io/hdf5.py`` (with the streaming ``TrajectoryWriter``); they hand over the fields as a dict,
+from which the class builds itself (``Trajectory(**fields)``).
 """
 
 from __future__ import annotations
 
-import contextlib
+import dataclasses
 import os
-import tempfile
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from .config import SimulationConfig
-
-# Version 2: the ``kind`` tag, strict-JSON metadata, and the HDF5 format. Version 1 files (.npz
-# without the tag) are still read.
-FORMAT_VERSION = 2
-
-TRAJECTORY_KIND = "taichi_grains.trajectory"
-"""The ``kind`` tag of a trajectory file (sweep tables carry ``"taichi_grains.sweep"``)."""
-
-
-@contextlib.contextmanager
-def atomic_path(path: str | os.PathLike, suffix: str | None = None):
-    """Yield a temporary file name next to ``path``; rename it onto ``path`` when the block ends
-    without an error (removing it otherwise), so a reader never sees a half-written file.
-
-    ``suffix`` (default: the extension of ``path``) lets writers that pick a format from the
-    file name (imageio, gsd) see the right one.
-
-    The temporary file is ``.tmp-<random><suffix>`` in the target's folder (so the final rename
-    stays on one file system). Any exception, KeyboardInterrupt included, removes it; a hard kill
-    (SIGKILL, power loss) cannot, and leaves it behind. ``sweep`` removes such leftovers in its
-    own folders when it starts; elsewhere a ``.tmp-*`` file whose writer is gone is safe to
-    delete. Streamed HDF5 trajectories (``trajectory_io.TrajectoryWriter``) do not use this:
-    they are written in place so that a killed run keeps its frames.
-    """
-    path = os.fspath(path)
-    directory = os.path.dirname(os.path.abspath(path))
-    os.makedirs(directory, exist_ok=True)
-    if suffix is None:
-        suffix = os.path.splitext(path)[1]
-    fd, tmp = tempfile.mkstemp(dir=directory, prefix=".tmp-", suffix=suffix)
-    os.close(fd)
-    try:
-        yield tmp
-        # mkstemp creates mode 0600; give the file the permissions a plain open() would.
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-
-
-def atomic_write(path: str | os.PathLike, write) -> None:
-    """Call ``write(file_object)`` on a temporary file next to ``path``, then rename it there."""
-    with atomic_path(path) as tmp, open(tmp, "wb") as handle:
-        write(handle)
+from ..config import SimulationConfig
+from ..errors import ConfigError
+from . import files
+from .atomic import atomic_path, atomic_write  # noqa: F401  (importable from here, as before)
+from .format import FORMAT_VERSION, TRAJECTORY_KIND  # noqa: F401  (likewise)
 
 
 @dataclass
@@ -154,11 +109,13 @@ class Trajectory:
 
         A ``.h5``/``.hdf5`` name writes HDF5 (chunked, compressed, readable in part); any other
         name an ``.npz``. Both carry ``kind = "taichi_grains.trajectory"``
-        (``taichi_grains.trajectory_io``).
+        (``taichi_grains.io.files``).
         """
-        from . import trajectory_io
+        files.write(self.fields(), path)
 
-        trajectory_io.save(self, path)
+    def fields(self) -> dict:
+        """The dataclass fields by name (arrays not copied): what the file formats write."""
+        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
 
     @classmethod
     def load(cls, path: str | os.PathLike, frames=None) -> Trajectory:
@@ -183,9 +140,12 @@ class Trajectory:
             was killed, loads with the frames written so far (``metadata["complete"]`` is
             False).
         """
-        from . import trajectory_io
-
-        return trajectory_io.load(path, frames)
+        fields = files.read(path, frames)
+        try:
+            return cls(**fields)
+        except ValueError as err:
+            raise ConfigError(f"{os.fspath(path)}: the stored arrays do not fit together"
+                              f" ({err}); the file is damaged.") from None
 
     def slice_frames(self, start: int = 0, stop: int | None = None) -> Trajectory:
         """A view of frames ``start:stop``."""

@@ -18,13 +18,13 @@ from contextlib import contextmanager
 
 import numpy as np
 
-from . import __version__
-from .config import DEFAULT_STEP_FRACTION, SimulationConfig
-from .errors import ConfigError, SimulationError
+from .. import __version__
+from ..config import DEFAULT_STEP_FRACTION, SimulationConfig
+from ..errors import ConfigError, SimulationError
+from ..io.recorder import FrameRecorder
+from ..io.trajectory import Trajectory
+from ..progress import progress_bar
 from .placement import InitialState, initial_spin, initial_state, start_step
-from .progress import progress_bar
-from .trajectory import Trajectory
-from .trajectory_io import FrameRecorder
 
 # Frame buffers of one launch stay below this size [bytes].
 CHUNK_BUFFER_BYTES = 96 * 2**20
@@ -44,20 +44,20 @@ def init(arch: str = "cpu", threads: int | None = None, offline_cache: bool = Tr
 
     See ``taichi_grains.engine.backend.init`` for the parameters.
     """
-    from .engine import backend
+    from ..engine import backend
 
     return backend.init(arch=arch, threads=threads, offline_cache=offline_cache, debug=debug)
 
 
 def _ensure_init():
-    from .engine import backend
+    from ..engine import backend
 
     if not backend.is_initialized():
         backend.init()
     return backend.current()
 
 
-def _geometry_key(c: SimulationConfig):
+def geometry_key(c: SimulationConfig):
     # Everything compiled into a kernel: rough spheres get their own (spin) kernel, so the
     # smooth kernel stays exactly what it was.
     return (c.diameter, c.width, c.height, c.periodic_z, c.precision, c.rough)
@@ -65,7 +65,7 @@ def _geometry_key(c: SimulationConfig):
 
 def clear_engines():
     """Free the kept engines (their fields); the next run of each geometry prepares anew."""
-    from .engine import backend
+    from ..engine import backend
 
     with _engines_lock:
         while _engines:
@@ -79,7 +79,7 @@ def _borrowed_engine(key, n_systems: int, n_max: int, chunk: int, record_dtype):
     """A ``BatchEngine`` for this geometry and size, for the duration of the ``with``: a kept
     one if there is one (``load`` resets all of its state), else a new one. Afterwards it is
     kept for the next run (least recently used dropped); while in use no one else gets it."""
-    from .engine import BatchEngine, backend
+    from ..engine import BatchEngine, backend
 
     full = (backend.generation(), key, n_systems, n_max, np.dtype(record_dtype).str)
     with _engines_lock:
@@ -130,8 +130,8 @@ def _system_parameters(c: SimulationConfig, pos, vel, spin=None, start: int = 0,
 
 
 def _status_error(c: SimulationConfig, code: int, particle: int, value: float, t: float) -> str:
-    from .engine import STATUS_MESSAGES
-    from .engine.batch import (
+    from ..engine import STATUS_MESSAGES
+    from ..engine.batch import (
         PAIRS_PER_PARTICLE,
         SKIN,
         STATUS_ESCAPED,
@@ -209,7 +209,7 @@ def stream(configs: Sequence[SimulationConfig], on_chunk: Callable, *,
 
     groups: dict = {}
     for k, c in enumerate(configs):
-        groups.setdefault(_geometry_key(c), []).append(k)
+        groups.setdefault(geometry_key(c), []).append(k)
     infos: list[dict] = [{} for _ in configs]
     # Every initial state is placed (and so checked) before anything runs.
     all_states = [(*initial_state(c, s), initial_spin(c, s)) for c, s in zip(configs,
@@ -299,7 +299,9 @@ def stream(configs: Sequence[SimulationConfig], on_chunk: Callable, *,
     return infos
 
 
-def _metadata(c: SimulationConfig, info: dict) -> dict:
+def run_metadata(c: SimulationConfig, info: dict) -> dict:
+    """The metadata a finished run records: versions, backend, resolved values, status,
+    counters, timings and the restart checkpoint (``info``: a ``stream`` info dict)."""
     import taichi
 
     return {
@@ -354,7 +356,7 @@ def simulate_many(configs: Sequence[SimulationConfig], *,
 
     infos = stream(configs, collect, initial_states=initial_states, progress=progress,
                    record_dtype=record_dtype, with_spin=True)
-    trajectories = [recorder.trajectory(_metadata(c, info), info)
+    trajectories = [recorder.trajectory(run_metadata(c, info), info)
                     for c, recorder, info in zip(configs, recorders, infos)]
     failed = [k for k, info in enumerate(infos) if info["status"] != 0]
     if failed:

@@ -12,8 +12,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
-from .config import SimulationConfig
-from .errors import ConfigError
+from ..config import SimulationConfig
+from ..errors import ConfigError
 
 # Random sequential addition jams near an area fraction of 0.547 in 2D; stay clear of it.
 RANDOM_PLACEMENT_LIMIT = 0.45
