@@ -87,6 +87,15 @@ class _Finder(importlib.abc.MetaPathFinder, importlib.abc.Loader):
 
 
 def install() -> None:
-    """Put the finder on ``sys.meta_path`` (once)."""
+    """Put the finder on ``sys.meta_path`` (once), and register the aliases of modules that are
+    imported already.
+
+    Registering matters for ``taichi_grains.sweep``: the import system sets a newly loaded
+    module as an attribute of its parent, which would replace the function ``tg.sweep`` with
+    the module; an alias already in ``sys.modules`` is bound without that.
+    """
+    for alias, target in MOVED.items():
+        if target in sys.modules:
+            sys.modules.setdefault(alias, sys.modules[target])
     if not any(isinstance(f, _Finder) for f in sys.meta_path):
         sys.meta_path.append(_Finder())

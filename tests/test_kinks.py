@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import time as clock
 
 import imageio.v2 as imageio
 import numpy as np
@@ -300,12 +299,11 @@ def test_empty_compartments_are_bridged_or_dropped():
     assert np.all(k.count == 2)
 
 
-def test_a_long_run_is_fast():
-    z, t = layer(17500 / (M * F_D), half_and_half)  # 17 500 frames (5 s) x 50 compartments
+def test_a_long_run_keeps_its_fronts():
+    # 17 500 frames (5 s) x 50 compartments; its speed is measured by benchmarks, not here.
+    z, t = layer(17500 / (M * F_D), half_and_half)
     assert z.shape == (17501, NC)
-    start = clock.perf_counter()
     k = an.detect_kinks(z, t)
-    assert clock.perf_counter() - start < 2.0
     assert np.all(k.count == 2)
 
 

@@ -13,12 +13,12 @@ import json
 import os
 import subprocess
 import sys
-import time
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SCENES = os.path.join(ROOT, "scenes")
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
-QUICK_LIMIT_S = 40.0
+# Never a time limit on a test (the machines are shared and noisy): a scene that hangs is
+# stopped by the subprocess timeout instead.
 
 
 def run_script(name: str, *args: str) -> subprocess.CompletedProcess:
@@ -34,29 +34,23 @@ def run_scene(name: str, out_dir, *extra: str) -> subprocess.CompletedProcess:
     cmd = [sys.executable, os.path.join(SCENES, name), "--quick", "--out-dir", str(out_dir),
            *extra]
     env = dict(os.environ, MPLBACKEND="Agg")
-    t0 = time.perf_counter()
     proc = subprocess.run(cmd, check=False, cwd=ROOT, env=env, capture_output=True, text=True,
-                          timeout=120)
-    wall = time.perf_counter() - t0
+                          timeout=600)
     assert proc.returncode == 0, (f"{name} failed (rc {proc.returncode}):\n{proc.stdout[-3000:]}"
                                   f"\n{proc.stderr[-3000:]}")
     assert "wrote" in proc.stdout and "finished in" in proc.stdout, proc.stdout
-    assert wall < QUICK_LIMIT_S, f"{name} --quick took {wall:.1f} s (limit {QUICK_LIMIT_S} s)"
     return proc
 
 
 def run_sweep_scene(name: str, out_dir, *extra: str) -> subprocess.CompletedProcess:
     """``run_scene`` for Figs. 3 and 4, whose output option is ``--out`` (and which print no
-    ``finished in``): ``--quick``, headless, exit 0, within ``QUICK_LIMIT_S``."""
+    ``finished in``): ``--quick``, headless, exit 0."""
     cmd = [sys.executable, os.path.join(SCENES, name), "--quick", "--out", str(out_dir), *extra]
-    t0 = time.perf_counter()
     proc = subprocess.run(cmd, check=False, cwd=ROOT, env=dict(os.environ, MPLBACKEND="Agg"),
-                          capture_output=True, text=True, timeout=120)
-    wall = time.perf_counter() - t0
+                          capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, (f"{name} failed (rc {proc.returncode}):\n{proc.stdout[-3000:]}"
                                   f"\n{proc.stderr[-3000:]}")
     assert "wrote" in proc.stdout, proc.stdout
-    assert wall < QUICK_LIMIT_S, f"{name} --quick took {wall:.1f} s (limit {QUICK_LIMIT_S} s)"
     return proc
 
 

@@ -79,6 +79,11 @@ def init(arch: str = "cpu", threads: int | None = None, offline_cache: bool = Tr
     return dict(_current)
 
 
+def taichi_version() -> str:
+    """The Taichi version in use, e.g. ``"1.7.4"`` (recorded in every run's metadata)."""
+    return ".".join(str(v) for v in ti.__version__)
+
+
 def is_initialized() -> bool:
     return _current is not None
 

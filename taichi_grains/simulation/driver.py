@@ -302,11 +302,11 @@ def stream(configs: Sequence[SimulationConfig], on_chunk: Callable, *,
 def run_metadata(c: SimulationConfig, info: dict) -> dict:
     """The metadata a finished run records: versions, backend, resolved values, status,
     counters, timings and the restart checkpoint (``info``: a ``stream`` info dict)."""
-    import taichi
+    from ..engine import backend
 
     return {
         "taichi_grains_version": __version__,
-        "taichi_version": ".".join(str(v) for v in taichi.__version__),
+        "taichi_version": backend.taichi_version(),
         "backend": info["backend"],
         "resolved": c.resolved(),
         "status": info["status"],
