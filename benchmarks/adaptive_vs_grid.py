@@ -43,7 +43,6 @@ import os
 import sys
 import tempfile
 
-import taichi_grains as tg
 from taichi_grains.adaptive import (
     DEFAULT_COARSE_FACTOR,
     STRATEGIES,
@@ -51,7 +50,10 @@ from taichi_grains.adaptive import (
     adaptive_sweep,
     band_edges,
 )
-from taichi_grains.sweep import SweepResult, _column_value
+from taichi_grains.sweep import SweepResult
+
+import taichi_grains as tg
+from taichi_grains.studies.values import column_value
 
 # The module (tg.sweep, and taichi_grains.sweep as an attribute, are the function).
 sweep_module = importlib.import_module("taichi_grains.sweep")
@@ -129,7 +131,7 @@ class TableRunner:
         self.calls += 1
         out = []
         for c in configs:
-            line = [_column_value(getattr(c, k)) for k in self.line_keys]
+            line = [column_value(getattr(c, k)) for k in self.line_keys]
             x = getattr(c, self.along)
             row = self.rows.get(self._key(line, x, c.seed))
             if row is None and self.has_seed:
@@ -205,7 +207,7 @@ def compare(result, table, along, line_keys, periods, other=None):
     step = lattice_of(table.grid[along])[2]
     rounds = 1 + max((r["adaptive_round"] for r in result.rows), default=-1)
     lines = []
-    combos = list(itertools.product(*[[_column_value(v) for v in table.grid[k]]
+    combos = list(itertools.product(*[[column_value(v) for v in table.grid[k]]
                                       for k in line_keys])) or [()]
     for line in combos:
         entry = {"line": dict(zip(line_keys, line)), "periods": {}}

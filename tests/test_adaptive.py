@@ -651,10 +651,10 @@ def test_neighbours_follow_the_values_not_the_list_order(tmp_path, strategy):
 
 
 def test_line_orders_sort_numeric_keys_and_keep_the_list_order_of_others():
-    from taichi_grains.adaptive import _line_orders
+    from taichi_grains.studies.refinement_plan import line_orders
 
-    assert _line_orders({"frequency": [70.0, 30.0, 50.0], "rest_velocity": [None, 0.01],
-                         "restitution": ["wet", "dry"], "n_particles": [60, 40]}) == (
+    assert line_orders({"frequency": [70.0, 30.0, 50.0], "rest_velocity": [None, 0.01],
+                        "restitution": ["wet", "dry"], "n_particles": [60, 40]}) == (
         (1, 2, 0), (0, 1), (0, 1), (1, 0))
 
 
