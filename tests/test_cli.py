@@ -23,11 +23,12 @@ LAW_FIELDS = ("restitution", "wall_restitution", "friction", "wall_friction")
 
 
 def simulate_parser():
-    return cli._simulate_parser(argparse.ArgumentParser().add_subparsers())
+    return cli.simulate.add_command(argparse.ArgumentParser().add_subparsers())
 
 
 def config_of(*args):
-    return cli._config_from_args(cli._parser().parse_args(["simulate", "--out", "x.h5", *args]))
+    args = cli.build_parser().parse_args(["simulate", "--out", "x.h5", *args])
+    return cli.config_flags.config_from_args(args)
 
 
 def run_cli(*args, **kwargs):
