@@ -1,7 +1,7 @@
 """Where the time of a step goes: each part of the engine's step timed alone, dry and wet.
 
 For each law, a paper-scene state (N = 700, f = 70 Hz, Gamma = 30, default dt) is taken at
-``--at`` seconds of a run; then each part of one step (``engine/batch.py``, docstring steps 1-4)
+``--at`` seconds of a run; then each part of one step (``engine/step.py``, docstring steps 1-4)
 runs ``--reps`` times in a row on that state, in one kernel launch per part
 (``BatchEngine.profile_part``), and the median over ``--repeats`` launches is printed in us per
 call:

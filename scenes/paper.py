@@ -18,7 +18,7 @@ adaptive sweep missed some of them when replayed on the committed Fig. 4 result
 same PNG.
 
 The parts share their runs: every sweep copies a point that a table in the output folder
-already holds with the same config and analysis options (``reuse=``, taichi_grains/reuse.py:
+already holds with the same config and analysis options (``reuse=``, taichi_grains/studies/reuse.py:
 bit for bit the same run), so Fig. 4 runs 250 of its 312 points (its panels share the 70 Hz,
 N = 700 reference line, and Fig. 3's adaptive runs cover part of its wet lines) and the kink
 scan copies its seed-1 points from Figs. 3, 4 and the closure study's predictions.

@@ -75,4 +75,10 @@ def __getattr__(name):
         import importlib
 
         return importlib.import_module(f".{name}", __name__)
+    # tg.placement, tg.driver, ...: the module paths of 0.1 (_legacy_paths).
+    legacy = f"{__name__}.{name}"
+    if legacy in _legacy_paths.MOVED or legacy in _legacy_paths.SPLIT:
+        import importlib
+
+        return importlib.import_module(legacy)
     raise AttributeError(f"module 'taichi_grains' has no attribute {name!r}")

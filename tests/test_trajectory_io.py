@@ -153,11 +153,11 @@ def test_a_sweep_table_says_it_is_one(tmp_path):
     """The table written by tg.sweep itself (not a stand-in) is recognised."""
     import importlib
 
-    sweep_module = importlib.import_module("taichi_grains.sweep")  # tg.sweep is the function
+    table_module = importlib.import_module("taichi_grains.studies.table")
     stem = str(tmp_path / "grid")
     meta = {"base_config": tg.SimulationConfig().to_dict(), "grid": [["gamma", [1.0]]],
             "options": {}, "engine_revision": 5}
-    sweep_module._write_tables(stem, meta, "0" * 16, [])
+    table_module.write_tables(stem, meta, "0" * 16, [])
     with pytest.raises(ConfigError, match=r"is a sweep table .*tg\.SweepResult\.load"):
         tg.Trajectory.load(stem + ".npz")
 
