@@ -59,9 +59,11 @@ from _common import (
     reuse_from,
     seed_suffix,
 )
+from taichi_grains.adaptive import STRATEGIES, band_edges
+from taichi_grains.sweep import period_bands
+from taichi_grains.trajectory import atomic_write
 
 import taichi_grains as tg
-from taichi_grains.adaptive import STRATEGIES, band_edges
 from taichi_grains.errors import ConfigError
 from taichi_grains.laws import ConstantRestitution
 from taichi_grains.reference import lid_touch_estimate, orbit_period
@@ -71,8 +73,6 @@ from taichi_grains.render.diagram import (
     stability_diagram,
 )
 from taichi_grains.render.metadata import save_figure
-from taichi_grains.sweep import period_bands
-from taichi_grains.trajectory import atomic_write
 
 D = 0.8e-3
 # Engine cost for the estimate printed at the start: wet, N = 700, one core, averaged over the

@@ -46,16 +46,16 @@ import sys
 import time
 
 from _common import add_reuse_argument, add_seed_argument, reuse_from, seed_suffix
+from taichi_grains.adaptive import band_edges
+from taichi_grains.sweep import period_bands
 
 import taichi_grains as tg
-from taichi_grains.adaptive import band_edges
 from taichi_grains.render.diagram import (
     adaptive_points,
     adaptive_threshold_panels,
     threshold_panels,
 )
 from taichi_grains.render.metadata import save_figure
-from taichi_grains.sweep import period_bands
 
 D = 0.8e-3
 # The adaptive sweeps' Gamma lattice: the full grid's, 10, 12.5, ..., 40 (quick runs too).

@@ -20,10 +20,10 @@ import sys
 
 import numpy as np
 from _common import add_reuse_argument, reuse_from
+from taichi_grains.trajectory import atomic_write
 
 import taichi_grains as tg
 from taichi_grains.render.metadata import new_figure, save_figure
-from taichi_grains.trajectory import atomic_write
 
 RENDERS = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "renders")
 MODELS = ("stated", "closure")

@@ -44,12 +44,12 @@ import time
 
 import numpy as np
 from _common import add_reuse_argument, reuse_from
+from taichi_grains.trajectory import atomic_write
 
 import taichi_grains as tg
 from taichi_grains import analysis
 from taichi_grains.jsonutil import jsonable
 from taichi_grains.render.metadata import new_figure, save_figure
-from taichi_grains.trajectory import atomic_write
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 RENDERS = os.path.join(os.path.dirname(HERE), "renders")

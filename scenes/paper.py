@@ -52,9 +52,9 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
 
 from _common import repo_relative  # noqa: E402
+from taichi_grains.trajectory import atomic_write  # noqa: E402
 
 from taichi_grains.progress import progress_bar  # noqa: E402
-from taichi_grains.trajectory import atomic_write  # noqa: E402
 
 RENDERS = os.path.join(os.path.dirname(HERE), "renders")
 

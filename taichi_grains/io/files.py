@@ -35,7 +35,8 @@ def file_format(path: str | os.PathLike) -> str:
         raise ConfigError(f"{path} cannot be opened ({err}); expected {EXPECTED}.") from None
     if head[:4] in _ZIP_SIGNATURES:
         return "npz"
-    if head == _HDF5_SIGNATURE or (len(head) == 8 and hdf5.h5py_module().is_hdf5(path)):  # user block
+    # An HDF5 file may start with a user block before its signature.
+    if head == _HDF5_SIGNATURE or (len(head) == 8 and hdf5.h5py_module().is_hdf5(path)):
         return "hdf5"
     if not head:
         raise ConfigError(f"{path} is empty (0 bytes; a write that never started, or was"

@@ -1,9 +1,10 @@
 """The HDF5 trajectory format: frames streamed to disk chunk by chunk, partial reads.
 
 Two formats hold a ``Trajectory`` (``io/npz.py`` is the other); ``Trajectory.load`` reads both
-and tells them apart by their content (the first bytes: a zip archive is an ``.npz``, the HDF5 signature is HDF5), so a file
-with the wrong extension still loads. ``Trajectory.save`` picks the format by extension:
-``.h5`` / ``.hdf5`` write HDF5, anything else ``.npz``.
+and tells them apart by their content (the first bytes: a zip archive is an ``.npz``, the HDF5
+signature is HDF5; ``io/files.py``), so a file with the wrong extension still loads.
+``Trajectory.save`` picks the format by extension: ``.h5`` / ``.hdf5`` write HDF5, anything else
+``.npz``.
 
 * ``.npz`` (NumPy): the whole run in one zip, written at the end from memory. Simple and fast
   for short runs; but a 7 s run of the paper's scene is ~275 MB, all in RAM before anything is

@@ -196,11 +196,13 @@ def read_table(stem: str) -> tuple[dict, list]:
     except ConfigError:
         raise
     except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile, zlib.error) as err:
-        raise ConfigError(f"{path} cannot be read as a sweep table ({type(err).__name__}: {err});"
-                          f" the file is truncated or damaged; expected {EXPECTED_TABLE}.") from None
+        raise ConfigError(f"{path} cannot be read as a sweep table ({type(err).__name__}:"
+                          f" {err}); the file is truncated or damaged; expected"
+                          f" {EXPECTED_TABLE}.") from None
     if (not isinstance(meta, dict) or not isinstance(rows, list)
             or not all(isinstance(r, dict) for r in rows)):
-        raise ConfigError(f"{path}: meta_json/rows_json are not a sweep's; expected {EXPECTED_TABLE}.")
+        raise ConfigError(f"{path}: meta_json/rows_json are not a sweep's; expected"
+                          f" {EXPECTED_TABLE}.")
     return meta, [row_from_json(r) for r in rows]
 
 def table_stem(path) -> str:
