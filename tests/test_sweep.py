@@ -28,6 +28,11 @@ from taichi_grains.reference import orbit_period, takeoff_phase
 
 # The module (``tg.sweep`` and ``taichi_grains.sweep`` as an attribute are the function).
 sweep_module = importlib.import_module("taichi_grains.sweep")
+from taichi_grains import jsonutil  # noqa: E402
+from taichi_grains.studies import batches as batch_module  # noqa: E402
+from taichi_grains.studies import table as table_module  # noqa: E402
+from taichi_grains.studies import table_format  # noqa: E402
+from taichi_grains.studies import values as value_module  # noqa: E402
 from taichi_grains.studies.values import column_value  # noqa: E402
 
 D = 0.8e-3
@@ -244,18 +249,18 @@ FAKE_OPTIONS = {"transient": 0.1, "criterion": {"max_period": 4}, "height_stride
 
 def _fake_table(stem, rows_done=(0, 1, 2, 3), grid=FAKE_GRID):
     """Write a sweep table and its point files with made-up results (no engine)."""
-    meta = json.loads(sweep_module._dumps(sweep_module._meta(BASE, grid, FAKE_OPTIONS)))
+    meta = json.loads(jsonutil.dumps(table_module.table_meta(BASE, grid, FAKE_OPTIONS)))
     rows = []
     for i in rows_done:
-        values = sweep_module._point_values(grid, i)
+        values = value_module.point_values(grid, i)
         row = {"index": i}
         row.update({k: column_value(v) for k, v in values.items()})
         row.update(status=0, message="", period=1, T_mean=math.nan if i == 0 else 0.5 * i,
                    T_std=math.inf, wall_seconds=1.0)
         rows.append(row)
-        sweep_module._write_series(stem, i, BASE.replace(**values),
+        table_module.write_series(stem, i, BASE.replace(**values),
                                    {"zcm": np.arange(5.0) + i, "T_rescaled": np.full(5, np.nan)})
-    sweep_module._write_tables(stem, meta, sweep_module._hash(meta), rows)
+    table_module.write_tables(stem, meta, table_module.meta_hash(meta), rows)
     return rows
 
 
@@ -289,8 +294,8 @@ def test_non_finite_criterion_is_refused(tmp_path):
 
 def test_friction_grid_values_round_trip_through_the_table(tmp_path):
     friction = tg.CoulombFriction(mu=0.4, beta0=0.2)
-    encoded = json.loads(json.dumps(sweep_module._encode_value(friction)))
-    assert sweep_module._decode_value(encoded) == friction
+    encoded = json.loads(json.dumps(value_module.encode_value(friction)))
+    assert value_module.decode_value(encoded) == friction
     assert column_value(friction) == "coulomb mu=0.4 beta0=0.2"
     stem = str(tmp_path / "rough")
     _fake_table(stem)
@@ -308,7 +313,7 @@ def test_series_refuses_a_point_file_of_another_grid(tmp_path):
     result = SweepResult.load(stem)
     np.testing.assert_array_equal(result.series(1)["zcm"], np.arange(5.0) + 1)
     # Another grid wrote its own point 1 into the same .points folder.
-    sweep_module._write_series(stem, 1, BASE.replace(gamma=35.0),
+    table_module.write_series(stem, 1, BASE.replace(gamma=35.0),
                                {"zcm": np.zeros(5), "T_rescaled": np.zeros(5)})
     with pytest.raises(tg.ConfigError, match=r"mixed\.points.*000001\.npz.*different config"
                                              r".*gamma: 35\.0 -> 10\.0.*new out"):
@@ -383,7 +388,7 @@ def test_resume_cleans_stale_temporaries_and_releases_the_lock(reference):
     result, _ = reference
     folder = Path(result.path).parent
     points = Path(result.path + ".points")
-    old = time.time() - 2 * sweep_module.STALE_TMP_SECONDS
+    old = time.time() - 2 * table_format.STALE_TMP_SECONDS
     ours = points / ".tmp-killed.npz"          # fresh, but in our points folder: ours
     stale = [folder / ".tmp-stale.npz", folder / ".tmp-stale.csv"]
     fresh = folder / ".tmp-fresh.npz"          # maybe another writer's, in progress
@@ -413,7 +418,7 @@ def test_grids_accept_array_likes_and_numpy_numbers(reference, capsys):
                      gamma=np.arange(10.0, 30.0, 10.0), frequency=(np.float64(50), 70.0))
     assert again.rows == result.rows
     assert re.search(r"sweep: 100%.*4/4 \[", capsys.readouterr().err)
-    checked = sweep_module._check_grid(BASE, {"gamma": np.arange(10, 40, 2.5),
+    checked = value_module.check_grid(BASE, {"gamma": np.arange(10, 40, 2.5),
                                               "n_particles": np.array([10, 20]),
                                               "seed": range(3),
                                               "frames_per_cycle": (np.int32(40),)})
@@ -424,11 +429,11 @@ def test_grids_accept_array_likes_and_numpy_numbers(reference, capsys):
     assert checked["seed"] == [0, 1, 2] and checked["frames_per_cycle"] == [40]
     assert BASE.replace(n_particles=checked["n_particles"][0]).n_particles == 10
     with pytest.raises(tg.ConfigError, match=r"grid gamma has shape \(2, 2\).*1-D"):
-        sweep_module._check_grid(BASE, {"gamma": np.array([[10.0, 20.0], [30.0, 40.0]])})
+        value_module.check_grid(BASE, {"gamma": np.array([[10.0, 20.0], [30.0, 40.0]])})
     with pytest.raises(tg.ConfigError, match=r"grid restitution='dry' is invalid.*list"):
-        sweep_module._check_grid(BASE, {"restitution": "dry"})
+        value_module.check_grid(BASE, {"restitution": "dry"})
     with pytest.raises(tg.ConfigError, match="list of values"):
-        sweep_module._check_grid(BASE, {"gamma": np.float64(10.0)})
+        value_module.check_grid(BASE, {"gamma": np.float64(10.0)})
 
 
 # ----------------------------------------------------------------------------- CSV alone
@@ -436,10 +441,10 @@ def _typed_rows():
     """Rows with every column type the CSV must keep: int, float, NaN, inf (NaN in the .npz
     too), bool, text, numeric-looking text, NumPy scalars and a None grid value ("")."""
     grid = {"gamma": [10.0, 20.0], "rest_velocity": [None, 0.01]}
-    meta = json.loads(sweep_module._dumps(sweep_module._meta(BASE, grid, FAKE_OPTIONS)))
+    meta = json.loads(jsonutil.dumps(table_module.table_meta(BASE, grid, FAKE_OPTIONS)))
     rows = []
     for i in range(4):
-        values = sweep_module._point_values(grid, i)
+        values = value_module.point_values(grid, i)
         row = {"index": i}
         row.update({k: column_value(v) for k, v in values.items()})
         row.update(status=0, message="" if i else "a, \"quoted\" message", period=2 + i % 2,
@@ -463,7 +468,7 @@ def _same_rows(a, b):
 def test_csv_alone_keeps_every_column_type(tmp_path):
     meta, rows = _typed_rows()
     stem = str(tmp_path / "typed")
-    sweep_module._write_tables(stem, meta, sweep_module._hash(meta), rows)
+    table_module.write_tables(stem, meta, table_module.meta_hash(meta), rows)
     text = Path(stem + ".csv").read_text()
     body = "".join(line for line in text.splitlines(True) if not line.startswith("#"))
     assert "np." not in body and "inf" not in body
@@ -504,7 +509,7 @@ def test_csv_alone_keeps_every_column_type(tmp_path):
 def test_bad_csv_headers_name_the_file_the_problem_and_the_fix(tmp_path, edit, pattern):
     meta, rows = _typed_rows()
     stem = str(tmp_path / "typed")
-    sweep_module._write_tables(stem, meta, sweep_module._hash(meta), rows)
+    table_module.write_tables(stem, meta, table_module.meta_hash(meta), rows)
     only = tmp_path / "only"
     only.mkdir()
     text = Path(stem + ".csv").read_text()
@@ -554,9 +559,9 @@ def test_resume_from_the_csv_alone_keeps_its_rows(tmp_path, monkeypatch):
     assert Path(str(out) + ".npz").exists()
     assert Path(str(out) + ".csv").read_text().startswith(kept.splitlines()[0])
     # Never an empty table over a CSV that holds rows.
-    meta, _ = sweep_module._read_table(str(out))
+    meta, _ = table_module.read_table(str(out))
     with pytest.raises(tg.ConfigError, match=r"kept\.csv holds 6 finished rows.*erase them"):
-        sweep_module._write_tables(str(out), meta, "x", [])
+        table_module.write_tables(str(out), meta, "x", [])
 
 
 def test_adaptive_sweep_resumes_from_the_csv_alone(tmp_path):
@@ -576,15 +581,15 @@ def test_adaptive_sweep_resumes_from_the_csv_alone(tmp_path):
 
 @pytest.mark.parametrize("n, size", [(1, 16), (16, 16), (17, 16), (65, 16), (5, 2), (7, 3)])
 def test_balanced_batches_are_few_ordered_and_even(n, size):
-    batches = sweep_module.balanced_batches(list(range(n)), size)
+    batches = batch_module.balanced_batches(list(range(n)), size)
     assert [i for b in batches for i in b] == list(range(n))  # every point once, in order
     assert len(batches) == -(-n // size)  # as few batches as the size allows
     lengths = [len(b) for b in batches]
     assert max(lengths) <= size and max(lengths) - min(lengths) <= 1
-    assert sweep_module.balanced_batches([], size) == []
+    assert batch_module.balanced_batches([], size) == []
 
 
 def test_default_batch_size_is_a_multiple_of_the_cores():
     cores = os.cpu_count() or 1
-    assert sweep_module.default_batch_size() == sweep_module.BATCH_PER_CORE * cores
-    assert sweep_module.default_batch_size(executor=object()) == cores  # tasks for the workers
+    assert batch_module.default_batch_size() == batch_module.BATCH_PER_CORE * cores
+    assert batch_module.default_batch_size(executor=object()) == cores  # tasks for the workers
