@@ -5,7 +5,7 @@ The paper's observables (Yue, Yan & Huang, sections 3-4; docs/model.md#observabl
 * ``com_height``: c.m. height z_cm(t) [m];
 * ``power_spectrum`` / ``fit_gaussian_peak``: normalised spectrum P(f) and Gaussian peak fits;
 * ``classify_period``: the period-n criterion, sigma(f_d/n) < 2 sigma(f_d) and
-  |centre - f_d/n| <= 1 Hz;
+  ``|centre - f_d/n| <= 1 Hz``;
 * ``compartment_com_height``: local c.m. heights in N_c = 50 strips (Figs. 1, 5);
 * ``granular_temperature`` / ``rescaled_temperature``: T_j and T~ = T_bar / v0^2 (Fig. 6);
 * ``steady_state_slice``: skip the transient, max(0.5 s, 35 cycles) by default;

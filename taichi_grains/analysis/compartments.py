@@ -7,7 +7,7 @@ Granular temperature, **the paper's definition** (docs/model.md#observables and 
 strip and
 frame:
 
-    vbar_j = sum_i v_i / N_j,        T_j = sum_i |v_i - vbar_j|^2 / N_j     [m^2/s^2]
+    vbar_j = sum_i v_i / N_j,        T_j = sum_i ``|v_i - vbar_j|^2`` / N_j     [m^2/s^2]
 
 summed over **all** velocity components (v_x and v_z). In 2D this is 2 T_kin / m, twice the
 per-component kinetic temperature that the hard-disk kinetic theory
@@ -136,7 +136,7 @@ def compartment_com_height_of(traj, n_compartments: int = N_COMPARTMENTS,
 
 def granular_temperature(velocity, position_x, width: float,
                          n_compartments: int = N_COMPARTMENTS, min_count: int = 2) -> np.ndarray:
-    """The paper's granular temperature per strip, T_j = sum_i |v_i - vbar_j|^2 / N_j [m^2/s^2].
+    """The paper's granular temperature per strip, T_j = sum_i ``|v_i - vbar_j|^2`` / N_j [m^2/s^2].
 
     All velocity components are summed (2 T_kin / m in 2D; see the module docstring). Computed
     in two passes (strip means, then squared deviations), so a rigidly moving strip gives 0 to

@@ -4,7 +4,7 @@ The paper's criterion for period tripling, applied here to every n = 2..max_peri
 to the peaks at f_d and at f_d/n; period n holds when
 
 1. sigma(f_d/n) < 2 sigma(f_d)                        (``width_ratio`` = 2), and
-2. |centre(f_d/n) - f_d/n| <= 1 Hz                     (``centre_tolerance`` = 1 Hz).
+2. ``|centre(f_d/n) - f_d/n| <= 1 Hz``                 (``centre_tolerance`` = 1 Hz).
 
 Choices the paper leaves open (recorded in ``PeriodResult``):
 
@@ -56,7 +56,7 @@ class PeakTest:
     snr : float
         fit.height / noise [-].
     passes_height, passes_width, passes_centre : bool
-        height >= min_snr noise; sigma < width_ratio sigma(f_d); |centre - f_d/n| <= tolerance.
+        height >= min_snr noise; sigma < width_ratio sigma(f_d); ``|centre - f_d/n| <= tolerance``.
         For the f_d reference itself only the height and centre tests apply (its width test is
         True by definition).
     """
@@ -186,7 +186,7 @@ def classify_period(freqs, power, drive_frequency: float, max_period: int = 4,
     width_ratio : float
         Period n needs sigma(f_d/n) < width_ratio sigma(f_d) [-] (paper: 2).
     centre_tolerance : float
-        Period n needs |centre - f_d/n| <= centre_tolerance [Hz] (paper: 1 Hz).
+        Period n needs ``|centre - f_d/n| <= centre_tolerance`` [Hz] (paper: 1 Hz).
     min_snr : float
         Period n (and the f_d reference) needs a fitted height >= min_snr times the local noise
         level [-]. This is not in the paper: it stops pure noise from being classified.

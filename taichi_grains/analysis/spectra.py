@@ -1,10 +1,9 @@
 """Power spectrum of the c.m. height and Gaussian fits of its peaks (paper, section 3, Fig. 2).
 
-docs/model.md#observables: P(f) = |FFT(z_cm - <z_cm>)|^2, "normalized". The paper does not say how
-it
-normalises; here **P is divided by its maximum over f > 0**, so the tallest peak (in practice the
-driving frequency f_d) has P = 1. The frequency resolution is 1/T for T seconds of data (6.5 s of
-steady state gives 0.154 Hz) and the Nyquist frequency is M f / 2 = 25 f.
+docs/model.md#observables: P(f) = ``|FFT(z_cm - <z_cm>)|^2``, "normalized". The paper does not say
+how it normalises; here **P is divided by its maximum over f > 0**, so the tallest peak (in
+practice the driving frequency f_d) has P = 1. The frequency resolution is 1/T for T seconds of
+data (6.5 s of steady state gives 0.154 Hz) and the Nyquist frequency is M f / 2 = 25 f.
 
 The paper fits "the peak at both f_d and f_d/3 with normal distributions";
 ``fit_gaussian_peak`` fits P(f) ~ b + h exp(-(f - c)^2 / (2 sigma^2)) in a window around a peak.
@@ -42,7 +41,7 @@ def power_spectrum(signal, sample_rate: float, transient_frames: int = 0,
         reduces
         leakage at the cost of a peak about 1.5 bins wider.
     normalise : bool
-        Divide by max P over f > 0 (default). ``False`` returns |FFT|^2 / (sum w^2 * fs), the
+        Divide by max P over f > 0 (default). ``False`` returns ``|FFT|^2 / (sum w^2 * fs)``, the
         power spectral density [unit^2 / Hz].
 
     Returns

@@ -1,14 +1,13 @@
 """Exact binary and wall collision operators for smooth disks without rotation (docs/model.md).
 
-Pair operator (docs/model.md#smooth-binary-collision): with n = (r_i - r_j)/|r_i - r_j|, g = v_i -
-v_j,
-u_n = g.n (< 0 when approaching), g_t = g - u_n n and mu = m_i m_j / (m_i + m_j),
+Pair operator (docs/model.md#smooth-binary-collision): with n = (r_i - r_j)/``|r_i - r_j|``,
+g = v_i - v_j, u_n = g.n (< 0 when approaching), g_t = g - u_n n and mu = m_i m_j / (m_i + m_j),
 
     v_i' = v_i - (mu/m_i) [(1 + e_n) u_n n + (1 - e_t) g_t]
     v_j' = v_j + (mu/m_j) [(1 + e_n) u_n n + (1 - e_t) g_t]
 
 so u_n' = -e_n u_n, g_t' = e_t g_t, momentum is conserved exactly and
-Delta E = -(mu/2) [(1 - e_n^2) u_n^2 + (1 - e_t^2) |g_t|^2].
+Delta E = -(mu/2) [(1 - e_n^2) u_n^2 + (1 - e_t^2) ``|g_t|^2``].
 
 Wall operator (docs/model.md#wall-impact): the container is infinitely massive; with u = v - w and
 the
@@ -16,11 +15,12 @@ normal n pointing into the domain, v' = v - (1 + e_n) u_n n - (1 - e_t) u_t.
 
 Contact time (docs/model.md#overlap-correction): under uniform gravity the relative motion is
 linear,
-dr(t) = dr + dv t, so the contact |dr(t)| = d is a quadratic in t.
+dr(t) = dr + dv t, so the contact ``|dr(t)| = d`` is a quadratic in t.
 
 All functions broadcast over leading axes; vectors are the last axis (2 components in x-z, any
 dimension works). ``e_n`` may be a number, an array, or a restitution law object with
-``coefficient(v_n, diameter=, density=, pair=)`` (``taichi_grains.laws``) evaluated at |u_n|.
+``coefficient(v_n, diameter=, density=, pair=)`` (``taichi_grains.laws``) evaluated at
+``|u_n|``.
 """
 
 from __future__ import annotations
@@ -76,7 +76,7 @@ def binary_collision(r_i, r_j, v_i, v_j, m_i=1.0, m_j=1.0, e_n=1.0, e_t=1.0, *,
     m_i, m_j : float or array (...)
         Masses [kg] (any units: only mu/m enters).
     e_n : float, array or restitution law
-        Normal coefficient of restitution [-], or a law evaluated at |u_n| with ``pair=True``.
+        Normal coefficient of restitution [-], or a law evaluated at ``|u_n|`` with ``pair=True``.
     e_t : float or array
         Tangential coefficient of restitution [-]; 1 is smooth.
     only_approaching : bool
@@ -105,7 +105,8 @@ def binary_collision(r_i, r_j, v_i, v_j, m_i=1.0, m_j=1.0, e_n=1.0, e_t=1.0, *,
 
 
 def collision_energy_change(m_i, m_j, u_n, g_t, e_n, e_t=1.0):
-    """Kinetic-energy change of a pair collision, -(mu/2)[(1-e_n^2) u_n^2 + (1-e_t^2)|g_t|^2] [J].
+    """Kinetic-energy change of a pair collision [J],
+    -(mu/2)[(1-e_n^2) u_n^2 + (1-e_t^2) ``|g_t|^2``].
 
     Parameters
     ----------
@@ -144,7 +145,7 @@ def wall_collision(v, wall_velocity, normal, e_n=1.0, e_t=1.0, *, only_approachi
     normal : array (..., D)
         Unit normal into the domain [-]: (0, 1) at the bottom, (0, -1) at the lid.
     e_n : float, array or restitution law
-        Normal coefficient [-], or a law evaluated at |u_n| with ``pair=False``.
+        Normal coefficient [-], or a law evaluated at ``|u_n|`` with ``pair=False``.
     e_t : float or array
         Tangential coefficient [-].
     only_approaching : bool
@@ -191,10 +192,10 @@ def container_motion(t, frequency: float, gamma: float, gravity: float = 9.81):
 
 
 def contact_time(dr, dv, d):
-    """Time t at which |dr + dv t| = d along straight relative paths
+    """Time t at which ``|dr + dv t| = d`` along straight relative paths
     (docs/model.md#overlap-correction) [s].
 
-    t_c = (-b - sqrt(b^2 - |dv|^2 (|dr|^2 - d^2))) / |dv|^2 with b = dr.dv, evaluated in the
+    ``t_c = (-b - sqrt(b^2 - |dv|^2 (|dr|^2 - d^2))) / |dv|^2`` with b = dr.dv, evaluated in the
     cancellation-free form c / (-b + sqrt(D)) when b < 0 (docs/model.md#overlap-correction).
 
     Parameters

@@ -2,7 +2,7 @@
 (docs/validation.md#where-the-expected-numbers-come-from).
 
 Temperatures here are *per component*: ``t_per_mass`` = T/m = <v_x^2> [m^2/s^2]. The paper's
-compartment temperature sums both components, T_paper = <|v - v_bar|^2> = 2 T/m in 2D
+compartment temperature sums both components, T_paper = ``<|v - v_bar|^2>`` = 2 T/m in 2D
 (docs/model.md); convert with :func:`per_component_temperature`.
 
 * Henderson equation of state (Henderson, Mol. Phys. 30, 971 (1975)):
@@ -48,7 +48,8 @@ def contact_value(eta):
 
 
 def per_component_temperature(t_paper):
-    """T/m per component from the paper's summed T_paper = <|v - v_bar|^2> in 2D [m^2/s^2]."""
+    """T/m per component from the paper's summed T_paper = ``<|v - v_bar|^2>`` in 2D
+    [m^2/s^2]."""
     return 0.5 * np.asarray(t_paper, dtype=float)
 
 

@@ -2,13 +2,13 @@
 homogeneous rough gas from sampled binary collisions (docs/model.md#rough-spheres).
 
 Spheres of radius a move in the x-z plane and spin about +y (right-handed x, y, z, z up), with
-moment of inertia I = q m a^2. For a pair, n = (r_i - r_j)/|r_i - r_j|, t = y x n = (n_z, -n_x),
+moment of inertia I = q m a^2. For a pair, n = (r_i - r_j)/``|r_i - r_j|``, t = y x n = (n_z, -n_x),
 the contact points' relative velocity is g = (v_i - v_j) - a (omega_i + omega_j) t with normal
 part g_n = g . n < 0 (approaching) and slip s = g . t. The impact rule (Walton 1993; Luding et
 al., PRE 58, 3416 (1998)):
 
     g_n' = -e_n g_n,  s' = -beta s,
-    beta = min(beta0, -1 + mu (1 + e_n) (1 + 1/q) |g_n| / |s|),
+    beta = min(beta0, -1 + mu (1 + e_n) (1 + 1/q) ``|g_n| / |s|``),
     P/m on i = -(1/2)(1 + e_n) g_n n - (1/2)(q/(1+q))(1 + beta) s t   (-P on j),
     Delta omega_i = Delta omega_j = (1 + beta) s / (2 a (1 + q)).
 
@@ -17,7 +17,7 @@ Energy change, exactly: Delta E = -(m/4) [(1 - e_n^2) g_n^2 + (q/(1+q)) (1 - bet
 The cooling ratio. In a homogeneous gas under molecular chaos, the ratio
 R = I <omega^2> / (m <v_x^2>) (rotational over translational temperature per degree of freedom)
 relaxes to a constant set by the rule alone. ``cooling_spin_ratio`` finds it by sampling binary
-collisions of Maxwellian pairs (collision rate proportional to |g_n| for a 2D gas with a uniform
+collisions of Maxwellian pairs (collision rate proportional to ``|g_n|`` for a 2D gas with a uniform
 impact parameter) and solving for the R at which translational and rotational energy decay at
 the same relative rate. Nothing here calls the engine.
 """
@@ -75,7 +75,7 @@ def cooling_spin_ratio(beta0: float, q: float = 0.4, e_n: float = 1.0, mu: float
     """The steady R = I<omega^2> / (m<v_x^2>) of a homogeneously cooling rough gas in 2D [-].
 
     Samples ``n_samples`` collisions of pairs with Maxwellian velocities (per component
-    T_tr/m = 1) and spins (I<omega^2>/m = R), each weighted by its rate |g_n|, and solves
+    T_tr/m = 1) and spins (I<omega^2>/m = R), each weighted by its rate ``|g_n|``, and solves
     <w dE_tr> / E_tr = <w dE_rot> / E_rot for R (2 translational and 1 rotational degree of
     freedom per sphere). ``mu`` large means no contact slides (constant beta = beta0).
     Common random numbers make the result a smooth function of R, so the root is well defined.
