@@ -63,7 +63,13 @@ def imports_of(name: str, path: pathlib.Path):
     tree = ast.parse(path.read_text())
     is_package = path.name == "__init__.py"
     here = name.split(".") if is_package else name.split(".")[:-1]
+    # Imports for type checkers only (`if TYPE_CHECKING:`) are no runtime dependency.
+    typing_only = {id(n) for node in ast.walk(tree) if isinstance(node, ast.If)
+                   and ast.unparse(node.test).endswith("TYPE_CHECKING")
+                   for stmt in node.body for n in ast.walk(stmt)}
     for node in ast.walk(tree):
+        if id(node) in typing_only:
+            continue
         if isinstance(node, ast.Import):
             for alias in node.names:
                 yield alias.name, [], node.lineno
