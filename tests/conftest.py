@@ -12,6 +12,19 @@ def cpu_backend():
     yield
 
 
+@pytest.fixture(scope="session", autouse=True)
+def keep_prepared_engines():
+    """Keep up to 32 prepared engines per test process instead of the library's 4: the tests
+    run many geometries in turn, and preparing an engine's kernel costs seconds (Taichi's
+    Python-side transform runs even when the compiled kernel comes from the offline cache)."""
+    from taichi_grains.simulation import driver
+
+    before = driver.ENGINE_CACHE_SIZE
+    driver.ENGINE_CACHE_SIZE = 32
+    yield
+    driver.ENGINE_CACHE_SIZE = before
+
+
 def gas_config(**changes):
     """A gravity-free still box of 20 d x 14 d, shared by most engine tests (one compile)."""
     base = dict(n_particles=2, width=20 * D, height=14 * D, gamma=0.0, gravity=0.0,

@@ -4,6 +4,8 @@ import os
 import subprocess
 import sys
 
+import pytest
+
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SCRIPT = os.path.join(ROOT, "benchmarks", "ab_whole_runs.py")
 
@@ -13,6 +15,7 @@ def _run(*args):
                           timeout=600)
 
 
+@pytest.mark.validation  # a benchmark tool: whole runs of two checkouts
 def test_a_checkout_against_itself_loads_that_checkout_and_computes_the_same_counters():
     done = _run("--a", ROOT, "--b", ROOT, "--rounds", "2", "--runs", "1", "--duration", "0.02")
     assert done.returncode == 0, done.stderr

@@ -169,7 +169,10 @@ def test_neighbour_list_matches_brute_force():
     assert listed == brute
 
 
-@pytest.mark.parametrize("law", [tg.WetRestitution(), tg.DryRestitution()])
+# The dry layer (faster grains, more rebuilds) behind the validation marker; the wet one here.
+@pytest.mark.parametrize("law", [tg.WetRestitution(),
+                                 pytest.param(tg.DryRestitution(),
+                                              marks=pytest.mark.validation)])
 def test_verlet_list_between_builds_misses_no_contact(law):
     """Frame by frame through a fall and a plate impact: every pair closer than d is listed.
 
@@ -274,6 +277,7 @@ def _bed(law, **changes):
     return tg.SimulationConfig(**base)
 
 
+@pytest.mark.validation  # 1.5 s of a 700-grain bed (V8); V9's dry bed stays in the default suite
 def test_resting_wet_layer_does_not_sink():
     """V8: a 3.5-layer bed at rest; no progressive sinking, overlaps below 1e-3 d.
 

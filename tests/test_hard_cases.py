@@ -103,6 +103,7 @@ def test_layer_squeezed_between_bottom_and_lid(law, gamma):
 
 
 # ----------------------------------------------------------------------------- f32 vs f64
+@pytest.mark.validation  # statistics of two long runs
 def test_f32_and_f64_agree_on_statistics():
     """A chaotic driven scene: trajectories decorrelate, so compare statistics. f32 must match
     f64 early on (first 2 ms, before the chaos amplifies round-off; at 10 ms they differ by

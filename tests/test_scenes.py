@@ -14,6 +14,8 @@ import os
 import subprocess
 import sys
 
+import pytest
+
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SCENES = os.path.join(ROOT, "scenes")
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
@@ -126,6 +128,7 @@ def test_paper_comparison(tmp_path):
     assert doc["summary"]["dry_et1"]["T"]["n"] == 2
 
 
+@pytest.mark.validation  # the closure model's variants of scenes the default suite runs
 def test_fig1_and_fig5_closure_model(tmp_path):
     run_scene("fig1_snapshots.py", tmp_path, "--model", "closure")
     run_scene("fig5_time_space.py", tmp_path, "--model", "closure")
@@ -224,6 +227,7 @@ def test_paper_runs_fig3_adaptive_and_fig4_on_its_grid_by_default():
         "fig3", "fig4")
 
 
+@pytest.mark.validation  # paper.py's Fig. 3/4 parts; its resume test stays in the default suite
 def test_paper_runs_figs_3_and_4_adaptive_unless_full_grid(tmp_path):
     args = ("--quick", "--only", "fig3", "--out-dir", str(tmp_path))
     run_script("paper.py", *args)

@@ -21,6 +21,7 @@ def _engine(config):
     return eng, system, pos, vel
 
 
+@pytest.mark.validation  # a benchmark tool's check: two long profiled runs
 @pytest.mark.parametrize("law", ["dry", "wet"])
 def test_profiled_steps_continue_a_run_bit_for_bit(law):
     # Three frames of a run from the placed state, against 3 * steps_per_frame profiled steps.

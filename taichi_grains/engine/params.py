@@ -39,48 +39,40 @@ SystemParams = ti.types.struct(
     wall_friction=FrictionParams,
 )
 
-# The keys of a host system dict for each struct member.
-_FLOAT_KEYS = {"dt": "dt", "gravity": "gravity", "omega": "omega", "amplitude": "amplitude",
-               "e_t": "e_t", "v_rest": "v_rest", "inertia_q": "inertia_q"}
-_INT_KEYS = {"n": "n", "steps_per_frame": "steps_per_frame", "n_sweeps": "n_sweeps",
-             "backoff": "backoff"}
+# The struct's members as the host packs them: a path in SystemParams and the key of a host
+# system dict. One kernel (``SystemState.load``) stores the packed columns, member by member:
+# from_numpy of the struct would compile a kernel per member for every new engine.
+FLOAT_MEMBERS = (
+    ("dt", "dt"), ("gravity", "gravity"), ("omega", "omega"), ("amplitude", "amplitude"),
+    ("e_t", "e_t"), ("v_rest", "v_rest"), ("inertia_q", "inertia_q"),
+    ("pair_law.p0", "pair_p0"), ("pair_law.p1", "pair_p1"), ("pair_law.p2", "pair_p2"),
+    ("wall_law.p0", "wall_p0"), ("wall_law.p1", "wall_p1"), ("wall_law.p2", "wall_p2"),
+    ("pair_friction.mu", "mu"), ("pair_friction.beta0", "beta0"),
+    ("wall_friction.mu", "wall_mu"), ("wall_friction.beta0", "wall_beta0"),
+)
+INT_MEMBERS = (
+    ("n", "n"), ("steps_per_frame", "steps_per_frame"), ("n_sweeps", "n_sweeps"),
+    ("backoff", "backoff"), ("pair_law.kind", "pair_kind"), ("wall_law.kind", "wall_kind"),
+)
 
 
-def _law(systems: list[dict], prefix: str, n_slots: int) -> dict:
-    kind = np.zeros(n_slots, dtype=np.int32)
-    numbers = np.zeros((3, n_slots))
-    for b, s in enumerate(systems):
-        kind[b] = s[f"{prefix}_kind"]
-        for k in range(3):
-            numbers[k, b] = s[f"{prefix}_p{k}"]
-    return {"kind": kind, "p0": numbers[0], "p1": numbers[1], "p2": numbers[2]}
+def member(struct_field, path: str):
+    """The field of member ``path`` (e.g. ``"pair_law.p0"``) of a ``SystemParams`` field."""
+    field = struct_field
+    for name in path.split("."):
+        field = getattr(field, name)
+    return field
 
 
-def _friction(systems: list[dict], mu_key: str, beta0_key: str, n_slots: int) -> dict:
-    mu = np.zeros(n_slots)
-    beta0 = np.zeros(n_slots)
-    for b, s in enumerate(systems):
-        mu[b] = s[mu_key]
-        beta0[b] = s[beta0_key]
-    return {"mu": mu, "beta0": beta0}
-
-
-def pack(systems: list[dict], n_slots: int) -> dict:
-    """The ``SystemParams`` arrays of ``systems`` (host dicts), for ``n_slots`` systems.
+def pack(systems: list[dict], n_slots: int) -> tuple[np.ndarray, np.ndarray]:
+    """The parameters of ``systems`` (host dicts) as columns: floats (n_slots, len(FLOAT_MEMBERS))
+    and integers (n_slots, len(INT_MEMBERS)), in the order of those tuples.
 
     Slots beyond ``len(systems)`` stay zero (n = 0: no loop visits them).
     """
-    out: dict = {}
-    for member, key in _FLOAT_KEYS.items():
-        values = np.zeros(n_slots)
-        values[:len(systems)] = [s[key] for s in systems]
-        out[member] = values
-    for member, key in _INT_KEYS.items():
-        values = np.zeros(n_slots, dtype=np.int32)
-        values[:len(systems)] = [s[key] for s in systems]
-        out[member] = values
-    out["pair_law"] = _law(systems, "pair", n_slots)
-    out["wall_law"] = _law(systems, "wall", n_slots)
-    out["pair_friction"] = _friction(systems, "mu", "beta0", n_slots)
-    out["wall_friction"] = _friction(systems, "wall_mu", "wall_beta0", n_slots)
-    return out
+    floats = np.zeros((n_slots, len(FLOAT_MEMBERS)))
+    ints = np.zeros((n_slots, len(INT_MEMBERS)), dtype=np.int32)
+    for b, s in enumerate(systems):
+        floats[b] = [s[key] for _, key in FLOAT_MEMBERS]
+        ints[b] = [s[key] for _, key in INT_MEMBERS]
+    return floats, ints

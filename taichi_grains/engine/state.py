@@ -140,6 +140,17 @@ class SystemState:
             zw = container_z(self.params[b].amplitude, self.params[b].omega, t)
         return zw
 
+    @ti.kernel
+    def _store_params(self, floats: ti.types.ndarray(), ints: ti.types.ndarray()):
+        # The packed columns of params.pack into the struct's members.
+        for b in range(self.B):
+            for k in ti.static(range(len(params_module.FLOAT_MEMBERS))):
+                ti.static(params_module.member(self.params,
+                                               params_module.FLOAT_MEMBERS[k][0]))[b] = floats[b, k]
+            for k in ti.static(range(len(params_module.INT_MEMBERS))):
+                ti.static(params_module.member(self.params,
+                                               params_module.INT_MEMBERS[k][0]))[b] = ints[b, k]
+
     # ------------------------------------------------------------------ host side
     def load(self, systems: list[dict]):
         """Set per-system state and parameters from host dicts (``BatchEngine.load``)."""
@@ -164,7 +175,10 @@ class SystemState:
         self.vz.from_numpy(vel[:, :, 1].astype(np_real))
         if self.rough:
             self.w.from_numpy(spin.astype(np_real))
-        self.params.from_numpy(params_module.pack(systems, B))
+        floats, ints = params_module.pack(systems, B)
+        self._store_params(floats, ints)
+        self._n_particles = ints[:, [k for k, (path, _) in enumerate(params_module.INT_MEMBERS)
+                                     if path == "n"][0]].copy()
         self.counters.fill(0.0)
         self.step_count.from_numpy(np.array([s.get("start_step", 0) for s in systems]
                                              + [0] * (B - len(systems)), dtype=np.int64))
@@ -181,7 +195,7 @@ class SystemState:
 
     def n_particles(self) -> np.ndarray:
         """Particles per system (B,)."""
-        return self.params.n.to_numpy()
+        return self._n_particles.copy()
 
     def checkpoint(self) -> list[dict]:
         """Per system, the bookkeeping that continues a run exactly (plain lists, JSON-ready)."""
