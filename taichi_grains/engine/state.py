@@ -175,10 +175,7 @@ class SystemState:
         self.vz.from_numpy(vel[:, :, 1].astype(np_real))
         if self.rough:
             self.w.from_numpy(spin.astype(np_real))
-        floats, ints = params_module.pack(systems, B)
-        self._store_params(floats, ints)
-        self._n_particles = ints[:, [k for k, (path, _) in enumerate(params_module.INT_MEMBERS)
-                                     if path == "n"][0]].copy()
+        self._store_params(*params_module.pack(systems, B))
         self.counters.fill(0.0)
         self.step_count.from_numpy(np.array([s.get("start_step", 0) for s in systems]
                                              + [0] * (B - len(systems)), dtype=np.int64))
@@ -195,7 +192,7 @@ class SystemState:
 
     def n_particles(self) -> np.ndarray:
         """Particles per system (B,)."""
-        return self._n_particles.copy()
+        return self.params.n.to_numpy()
 
     def checkpoint(self) -> list[dict]:
         """Per system, the bookkeeping that continues a run exactly (plain lists, JSON-ready)."""
