@@ -6,19 +6,19 @@ runs ``--reps`` times in a row on that state, in one kernel launch per part
 (``BatchEngine.profile_part``), and the median over ``--repeats`` launches is printed in us per
 call:
 
-* drift: the exact ballistic drift of every particle and the list-rebuild test (step 1);
+* rebase: moving every flight's origin to the present (engine/flight.py), before each build;
 * build: one pair-list build (sweep and prune, row sort; step 2) on an x order that is already
   sorted, so the insertion sort does no work: a lower bound of a build inside a run;
 * pair sweep: one Gauss-Seidel sweep over the listed pairs (step 3) on an already resolved state
   (few approaching pairs), i.e. the scan of the list, not the impacts;
 * walls: the bottom and lid test of the wall candidates (step 3);
-* mean velocity and checks (step 4: NaN, escape, speed; every ``CHECK_EVERY`` steps and before
-  each frame);
+* checks (step 4: NaN, escape, speed; every ``CHECK_EVERY`` steps and before each frame);
 * step: whole steps, continuing the run from that state (impacts included).
 
-Per step, a part costs its time per call times how often it runs: the build once every
-(steps / list builds) steps, the checks every ``CHECK_EVERY`` steps and once per frame; the rest
-of a step (``step`` minus the sum) is what impacts and rebuild sorting cost. The script then
+Per step, a part costs its time per call times how often it runs: the rebase and the build
+once every (steps / list builds) steps, the checks every ``CHECK_EVERY`` steps and once per
+frame; the rest of a step (``step`` minus the sum) is what impacts and rebuild sorting cost.
+The script then
 times whole runs of ``--duration`` s with ``tg.simulate`` and splits their wall time into the
 kernel launches and the Python side (copying frames out, the progress bar, status reads).
 
@@ -128,9 +128,9 @@ def print_parts(law: str, c, t: dict, per_build: float, args) -> None:
     from taichi_grains.engine.batch import CHECK_EVERY
 
     checks = 1.0 / CHECK_EVERY + 1.0 / c.steps_per_frame
-    model = {"drift": t["drift"], "build": t["build"] / per_build,
+    model = {"rebase": t["rebase"] / per_build, "build": t["build"] / per_build,
              "pair sweep": t["pair sweep"], "walls": t["walls"],
-             "mean velocity": t["mean velocity"], "checks": t["checks"] * checks}
+             "checks": t["checks"] * checks}
     print(f"\n{law}: state at t = {args.at:g} s, {t['listed_pairs']} listed pairs; one core,"
           f" median of {args.repeats} launches of {args.reps} calls")
     print(f"  {'part':14} {'us/call':>8} {'us/step':>8}")

@@ -43,7 +43,10 @@ from .laws import (
 # 4 -> 5: rough spheres (friction, spin) added as a separately compiled kernel; smooth
 # trajectories are bit for bit those of revision 4 (tested: the friction=None kernel is
 # unchanged, and mu = 0 on the rough kernel reproduces it exactly).
-ENGINE_REVISION = 5
+# 5 -> 6: positions as functions of time (engine/flight.py: nothing is stored while a particle
+# flies) and a rebuild test from a bound kept at impacts (engine/skin_bound.py); the model is
+# unchanged, the floating-point path and the rebuild times move (CHANGELOG.md).
+ENGINE_REVISION = 6
 
 # SimulationConfig.paper(model=...): the paper's stated model, or the best closure of
 # scenes/model_closure.py (docs/closure.md): the dry law with v in mm/s, and eta in Pa s.

@@ -27,7 +27,6 @@ from taichi_grains.engine.geometry import (  # noqa: E402
     min_image,
     wrap,
 )
-from taichi_grains.engine.neighbours import exceeds_skin  # noqa: E402
 from taichi_grains.engine.pair_impulse import (  # noqa: E402
     contact_time,
     normal_velocity,
@@ -325,14 +324,3 @@ def test_container_velocity_is_the_derivative_of_its_position():
         # Peak acceleration A omega^2 = Gamma g.
         np.testing.assert_allclose((c[0] - 2 * b[0] + a[0]) / h**2,
                                    -omega**2 * b[0], atol=5e-3 * 30 * 9.81)
-
-
-@ti.kernel
-def _skin(a: ti.f64, b: ti.f64, skin: ti.f64) -> ti.i32:
-    return exceeds_skin(a * a, b * b, skin)
-
-
-def test_rebuild_test_fires_when_the_two_largest_deviations_reach_the_skin():
-    assert _skin(0.2, 0.2, 0.5) == 0
-    assert _skin(0.3, 0.25, 0.5) == 1
-    assert _skin(0.5, 0.0, 0.5) == 0  # exactly the skin: a contact is still not missed

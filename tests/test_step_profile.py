@@ -37,19 +37,21 @@ def test_profiled_steps_continue_a_run_bit_for_bit(law):
     assert np.array_equal(vel[0], traj.final_velocity)
 
 
-def test_every_part_runs_and_the_drift_moves_particles_ballistically():
+def test_every_part_runs_and_a_rebase_keeps_the_present_state():
     c = tg.SimulationConfig.paper("dry").replace(n_particles=200, width=0.05)
     eng, system, pos0, vel0 = _engine(c)
     for part in PROFILE_PARTS:
         eng.load([system])
         eng.profile_part(part, 3)
     eng.load([system])
-    eng.profile_part("drift", 1)
-    pos, vel, _ = eng.state()
+    eng.profile_part("step", 40)
+    before = eng.state()
+    eng.profile_part("rebase", 1)
+    after = eng.state()
     eng.free()
-    dt, g = c.time_step, c.gravity
-    expected_z = pos0[:, 1] + vel0[:, 1] * dt - 0.5 * g * dt * dt
-    assert np.allclose(pos[0, :200, 1], expected_z, rtol=0, atol=1e-15)
-    assert np.allclose(vel[0, :200, 1], vel0[:, 1] - g * dt, rtol=0, atol=1e-15)
+    # 40 steps of flight moved the particles; the rebase only re-expresses where they are.
+    assert np.abs(before[0][0, :200] - pos0).max() > 1e-6
+    np.testing.assert_allclose(after[0], before[0], rtol=0, atol=1e-15)
+    np.testing.assert_allclose(after[1], before[1], rtol=0, atol=1e-15)
     with pytest.raises(ValueError, match="part = 'sweep' is invalid"):
         eng.profile_part("sweep", 1)

@@ -3,8 +3,8 @@
 A particle left off the list would keep its penetration after the step, so the invariant
 "after every step no particle is below the bottom or above the lid" (the wall impact ends with
 the particle on or inside the wall's plane, and one sweep ends every step) is checked at every
-step of violent scenes. The digests pin the trajectories to those of engine revision 5 before the
-list existed (recorded with the sweep over all particles); the list must not move them by a bit.
+step of violent scenes. The digests pin the trajectories of engine revision 6; a change that
+keeps the trajectories must not move them by a bit.
 """
 
 import hashlib
@@ -60,20 +60,22 @@ def test_no_particle_ends_a_step_inside_a_wall(name):
 
 
 # sha256 of final position, velocity and spin (float64 bytes) after the runs below, recorded
-# with engine revision 5 before the wall-candidate list (its wall sweep visited every particle).
-REVISION_5 = {
+# with engine revision 6 (flights and the rebuild bound). Revision 5's digests were recorded
+# with its wall sweep visiting every particle and pinned the wall candidates to it; revision 6
+# moves the floating-point path, so its own digests pin it from here on.
+REVISION_6 = {
     "dry":
-        "a2ee33c041a7d9790e692fd6e1faeb826703e77ef01c102be96f8fcc711c8655",
+        "01d1f9fb83fac0af9afff06fe76d5836b2cd89216394befb563a35f2e54d1b48",
     "wet":
-        "2c6cb3b0e5a3388cbc1a0c45f63b9551addd44c32ac96d73e6d47cf219064e57",
+        "90f0e64eb77c6a98f03059002656b78a015bded0e73e69c539090da23973a8bd",
     "wet, push, 2 sweeps":
-        "ad3298aab61557a8c96fa7e715b36c334e9d9b551b9f406a7ac087f9b3ac4e18",
+        "0fc4494502c48be0ea8d23336eaa6fefaaed8257e111990d3ee6f403d2684cb3",
     "closure wet":
-        "4e8d926d75c53dd3df65ab3e571dc9f29efe7e5b94fe8d27e62c67ae57e01418",
+        "3a4669c90c6a72ff030a0f93f17bb4a8ce54d4398d01d095aa31d6bcb2a42be2",
     "closure dry, f32":
-        "9735289477c1a49a742389f0c515a21c72330433ceed7f0408cfc717184da70a",
+        "24675d18c992eac4e4f208728cff6e7a3f6d02671b26c9522aa31a353eaa09f1",
     "wet, N = 701":
-        "86ca02240c69a1c8c6400040d1ba9db044f0c50c7e693ea6f5bd9584cf438569",
+        "69543e5f9688f543852ac1310b634d81e64e613be0f45cab1890ccc9f17ad422",
 }
 RUNS = {
     "dry": tg.SimulationConfig.paper("dry", duration=0.2),
@@ -98,8 +100,8 @@ def final_digest(traj) -> str:
 @pytest.mark.skipif(platform.machine() not in ("x86_64", "AMD64"),
                     reason="digests recorded on x86-64 (bitwise results are per platform)")
 @pytest.mark.parametrize("name", list(RUNS))
-def test_trajectories_are_those_of_revision_5(name):
+def test_trajectories_are_those_of_revision_6(name):
     # If this fails after an intended change of the trajectories, bump ENGINE_REVISION and
     # record new digests; if not, the change broke bitwise reproducibility.
-    assert ENGINE_REVISION == 5
-    assert final_digest(tg.simulate(RUNS[name])) == REVISION_5[name]
+    assert ENGINE_REVISION == 6
+    assert final_digest(tg.simulate(RUNS[name])) == REVISION_6[name]

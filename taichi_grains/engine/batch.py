@@ -7,8 +7,9 @@ and out; the physics is in the modules it composes:
 ``geometry.py``        periodic wrap, minimum image, container motion z_c(t), v_c(t)
 ``params.py``          the per-system parameter structs
 ``state.py``           the fields; load, checkpoint, restore; the counters
-``drift.py``           ballistic drift (and the measurements of the rebuild test)
-``neighbours.py``      the Verlet pair list by sweep and prune, and its rebuild test
+``flight.py``          free flight: positions as functions of time, evaluated where read
+``skin_bound.py``      the pair list's rebuild test: a bound kept at impacts only
+``neighbours.py``      the Verlet pair list by sweep and prune
 ``wall_candidates.py`` the particles that can touch a wall before the list is remade
 ``pair_impulse.py``    the smooth and rough binary impulse, the contact time
 ``friction.py``        the Coulomb bound and spin factors of the rough rule
@@ -40,10 +41,11 @@ from .checks import (
     TOO_FAST_FRACTION,
     Checks,
 )
-from .drift import Drift
+from .flight import Flight
 from .geometry import Geometry
 from .neighbours import PAIRS_PER_PARTICLE, SKIN, PairList
 from .pair_sweep import PairSweep
+from .skin_bound import SkinBound
 from .state import COUNTER_NAMES, SystemState
 from .step import PROFILE_PARTS, Stepper
 from .wall_candidates import WALL_SLACK, WallCandidates
@@ -98,11 +100,14 @@ class BatchEngine:
         self._allocate_frames()
         s, g = self.state_fields, self.geometry
         skin_length = SKIN * self.diameter
-        candidates = WallCandidates(s, g, skin_length)
+        flight = Flight(s, g)
+        bound = SkinBound(s, skin_length)
+        candidates = WallCandidates(s, g, flight, skin_length)
         self._stepper = Stepper(
-            state=s, geometry=g, drift=Drift(s, g, skin_length), pairs=PairList(s, g),
-            wall_candidates=candidates, pair_sweep=PairSweep(s, g, candidates),
-            walls=WallSweep(s, g, candidates), checks=Checks(s, g),
+            state=s, geometry=g, flight=flight, bound=bound, pairs=PairList(s, g),
+            wall_candidates=candidates,
+            pair_sweep=PairSweep(s, g, flight, bound, candidates),
+            walls=WallSweep(s, g, flight, bound, candidates), checks=Checks(s, g, flight),
             record=ti.f32 if self.record_dtype == np.float32 else ti.f64)
 
     def _allocate_frames(self):
@@ -182,9 +187,14 @@ class BatchEngine:
         return pos, vel, spin
 
     def state(self):
-        """Engine state, float64: position (B, NM, 2) [m], velocity (B, NM, 2) [m/s] and
-        angular velocity (B, NM) [rad/s] (zeros for a smooth engine)."""
-        return self.state_fields.arrays()
+        """Engine state at each system's present step, float64: position (B, NM, 2) [m],
+        velocity (B, NM, 2) [m/s] and angular velocity (B, NM) [rad/s] (zeros for a smooth
+        engine)."""
+        pos = np.zeros((self.B, self.NM, 2))
+        vel = np.zeros((self.B, self.NM, 2))
+        self._stepper.present_state(pos, vel)
+        spin = self.state_fields.stored_arrays()[2]
+        return pos, vel, spin
 
     def neighbour_pairs(self, b: int) -> np.ndarray:
         """Rebuild the lists now and return system ``b``'s listed pairs, (P, 2) int."""

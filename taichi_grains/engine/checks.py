@@ -32,23 +32,23 @@ CHECK_EVERY = 8
 class Checks:
     """The checks of one engine's systems (``state``: ``SystemState``; ``geometry``)."""
 
-    def __init__(self, state, geometry):
+    def __init__(self, state, geometry, flight):
         self.s = state
         self.g = geometry
+        self.flight = flight
         self.fast2 = (TOO_FAST_FRACTION * geometry.d) ** 2  # [m^2]
         # Slack for the "left the container" check [m]; walls clamp every particle back each
         # step.
         self.escape_slack = 0.5 * geometry.d
 
     @ti.func
-    def particle(self, b, i, zw, dt):
-        """Check particle ``i`` of system ``b`` (bottom ``zw`` [m], step ``dt`` [s]); the
-        first failure of the system is kept with the particle and a value."""
+    def particle(self, b, i, zw, dt, tau, g):
+        """Check particle ``i`` of system ``b`` (bottom ``zw`` [m], step ``dt`` [s], ``tau``
+        [s] after the flights' origin, gravity ``g``); the first failure of the system is kept
+        with the particle and a value."""
         s = self.s
-        xi = ti.cast(s.x[b, i], ti.f64)
-        zi = ti.cast(s.z[b, i], ti.f64)
-        vxi = ti.cast(s.vx[b, i], ti.f64)
-        vzi = ti.cast(s.vz[b, i], ti.f64)
+        xi, zi = self.flight.position(b, i, tau, g)
+        vxi, vzi = self.flight.velocity(b, i, tau, g)
         code = STATUS_OK
         value = 0.0
         outside = False
@@ -83,12 +83,12 @@ class Checks:
         zw = s.bottom_now(self.g, b)
         dt = s.params[b].dt
         n = s.params[b].n
+        g = s.params[b].gravity
+        tau = self.flight.elapsed(b, dt)
         bad = 0
         for i in range(n):
-            xi = ti.cast(s.x[b, i], ti.f64)
-            zi = ti.cast(s.z[b, i], ti.f64)
-            vxi = ti.cast(s.vx[b, i], ti.f64)
-            vzi = ti.cast(s.vz[b, i], ti.f64)
+            xi, zi = self.flight.position(b, i, tau, g)
+            vxi, vzi = self.flight.velocity(b, i, tau, g)
             ok = (ti.abs(xi) < BIG) & (ti.abs(zi) < BIG) & (ti.abs(vxi) < BIG) & (
                 ti.abs(vzi) < BIG) & ((vxi * vxi + vzi * vzi) * dt * dt <= self.fast2)
             if ti.static(s.rough):
@@ -99,4 +99,4 @@ class Checks:
             bad = bad | ti.select(ok, 0, 1)
         if bad != 0:
             for i in range(n):
-                self.particle(b, i, zw, dt)
+                self.particle(b, i, zw, dt, tau, g)

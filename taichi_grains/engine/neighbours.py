@@ -7,10 +7,9 @@ ahead of it, wrapping at x = L_x. The pairs are then ordered bottom row first (r
 (1 + SKIN) d in the container frame, then x), which fixes the collision order of the
 Gauss-Seidel sweep.
 
-Rebuild test: a common shift s of all particles changes no pair distance, so since the last
-build the distance of a pair can have shrunk by at most |dr_i - s| + |dr_j - s|, for any s.
-Once the two largest such deviations add up to SKIN d a contact could be missed, and the list
-is built again. The drift measures the deviations (engine/drift.py); ``exceeds_skin`` decides.
+The list is built on positions at the present step: the flights are rebased first
+(engine/flight.py), so the stored intercepts are the positions. When to build again is decided
+by the rebuild bound (engine/skin_bound.py).
 """
 
 
@@ -24,13 +23,6 @@ SKIN = 0.5
 # Pair-list capacity per particle: non-overlapping disks have at most 9 neighbours within
 # 1.5 d (4.5 pairs per particle), so only a broken-down, massively overlapping state overflows.
 PAIRS_PER_PARTICLE = 8
-
-
-@ti.func
-def exceeds_skin(first2, second2, skin_length):
-    """1 if the two largest squared deviations ``first2``, ``second2`` [m^2] from the common
-    shift add up, as lengths, to more than ``skin_length`` [m]: the list must be rebuilt."""
-    return ti.select(ti.sqrt(first2) + ti.sqrt(second2) > skin_length, 1, 0)
 
 
 @ti.data_oriented
@@ -77,16 +69,11 @@ class PairList:
             s.zs[b, a] = s.z[b, s.x_order[b, a]]
 
     @ti.func
-    def _reset_reference(self, b, n, zw):
-        # The rebuild test's reference positions and each particle's row; a pair goes into the
-        # row of its lower partner, so the list is ordered bottom row first (zw = 0 for a
-        # periodic z).
+    def _assign_rows(self, b, n, zw):
+        # Each particle's row; a pair goes into the row of its lower partner, so the list is
+        # ordered bottom row first (zw = 0 for a periodic z).
         s = self.s
-        s.mean_shift[b, 0] = 0.0
-        s.mean_shift[b, 1] = 0.0
         for i in range(n):
-            s.x0[b, i] = s.x[b, i]
-            s.z0[b, i] = s.z[b, i]
             row = ti.cast(ti.floor((ti.cast(s.z[b, i], ti.f64) - zw) / self.g.row_h), ti.i32)
             s.row_of[b, i] = ti.min(ti.max(row, 0), self.g.n_rows - 1)
 
@@ -180,11 +167,12 @@ class PairList:
 
     @ti.func
     def build(self, b, n, zw):
-        """Build system ``b``'s pair list (container bottom ``zw`` [m]); an overflow stops the
-        system with STATUS_PAIR_OVERFLOW and keeps the first ``capacity`` pairs."""
+        """Build system ``b``'s pair list (container bottom ``zw`` [m]) from the stored
+        positions, which must be those of the present step (``Flight.rebase``); an overflow
+        stops the system with STATUS_PAIR_OVERFLOW and keeps the first ``capacity`` pairs."""
         s = self.s
         self._sort_by_x(b, n)
-        self._reset_reference(b, n, zw)
+        self._assign_rows(b, n, zw)
         self._add_ghosts(b, n)
         m = self._scan(b, n)
         if m > s.PM:

@@ -1,7 +1,8 @@
 """One Gauss-Seidel sweep over the listed pairs, with the overlap correction (step 3 of a step).
 
-In list order (bottom row first, then x; engine/neighbours.py), each pair that overlaps and
-approaches gets the binary impulse of engine/pair_impulse.py, with e_n from the law at the
+In list order (bottom row first, then x; engine/neighbours.py), the pair's separation at the
+present step is evaluated from the two flights (engine/flight.py), and each pair that overlaps
+and approaches gets the binary impulse of engine/pair_impulse.py, with e_n from the law at the
 normal speed of the velocities at the moment the pair is processed, so earlier impacts of the
 step count (docs/model.md#collision-order-and-sweeps).
 
@@ -28,38 +29,44 @@ EPS64 = float(np.finfo(np.float64).eps)
 
 @ti.data_oriented
 class PairSweep:
-    """The pair sweep of one engine's systems (``state``; ``geometry``; ``walls``: the
-    ``WallCandidates`` that a moved particle is added to)."""
+    """The pair sweep of one engine's systems (``state``; ``geometry``; ``flight``: the
+    ``Flight`` the positions are read from; ``bound``: the ``SkinBound`` told of every velocity
+    change and correction; ``walls``: the ``WallCandidates`` that a moved particle is added
+    to)."""
 
-    def __init__(self, state, geometry, wall_candidates):
+    def __init__(self, state, geometry, flight, bound, wall_candidates):
         self.s = state
         self.g = geometry
+        self.flight = flight
+        self.bound = bound
         self.walls = wall_candidates
         self.d2 = geometry.d ** 2
         self.push_tol = 64.0 * EPS64 * self.d2  # [m^2], ~1e-14 d^2
 
     @ti.func
-    def _move_apart(self, b, p, q, ux, uz):
-        # p moves by +u, q by -u [m], x wrapped.
-        s = self.s
-        s.x[b, p] = ti.cast(self.g.wrap_x(s.x[b, p] + ux), s.real)
-        s.z[b, p] = ti.cast(s.z[b, p] + uz, s.real)
-        s.x[b, q] = ti.cast(self.g.wrap_x(s.x[b, q] - ux), s.real)
-        s.z[b, q] = ti.cast(s.z[b, q] - uz, s.real)
+    def _move_apart(self, b, p, q, ux, uz, zw, tau, g):
+        # p moves by +u, q by -u [m]; both are told to the wall candidates. Returns the larger
+        # of the two particles' corrections since the build (for the rebuild bound).
+        self.flight.shift(b, p, ux, uz)
+        self.flight.shift(b, q, -ux, -uz)
+        length = ti.abs(ux) + ti.abs(uz)  # >= |u|
+        jump = ti.max(self.bound.add_jump(b, p, length), self.bound.add_jump(b, q, length))
+        self.walls.note_moved(b, p, zw, tau, g)
+        self.walls.note_moved(b, q, zw, tau, g)
+        return jump
 
     @ti.func
-    def sweep(self, b, dt, zw):
-        """One sweep over system ``b``'s listed pairs (step ``dt`` [s], bottom ``zw`` [m])."""
-        # The parameters are read once, in this order (the order of loads is part of the
-        # bit-exact result: docs/performance.md, trap 10).
+    def sweep(self, b, dt, zw, tau, g):
+        """One sweep over system ``b``'s listed pairs (step ``dt`` [s], bottom ``zw`` [m],
+        ``tau`` [s] after the flights' origin, gravity ``g`` [m/s^2])."""
         s = self.s
         q_ratio, q_mass, spin_pair = spin_factors(s.params[b].inertia_q, self.g.r)
-        self._sweep(b, dt, zw, s.params[b].e_t, s.params[b].v_rest, s.params[b].pair_law,
+        self._sweep(b, dt, zw, tau, g, s.params[b].e_t, s.params[b].v_rest, s.params[b].pair_law,
                     s.params[b].backoff, s.params[b].pair_friction, q_ratio, q_mass, spin_pair)
 
     @ti.func
-    def _sweep(self, b, dt, zw, e_t, v_rest, law, backoff, friction, q_ratio, q_mass,
-               spin_pair):
+    def _sweep(self, b, dt, zw, tau, gravity, e_t, v_rest, law, backoff, friction, q_ratio,
+               q_mass, spin_pair):
         s = self.s
         real = s.real
         d = self.g.d
@@ -72,12 +79,16 @@ class PairSweep:
         n_coll = 0.0
         virial = 0.0
         energy = 0.0
+        # The rebuild bound's running maxima, in registers (engine/skin_bound.py).
+        cx = s.frame_v[b, 0]
+        cz = s.frame_v[b, 1]
+        speed2 = s.speed2[b]
+        jump = s.jump_max[b]
         dt_margin = dt * (1.0 + 16.0 * EPS64)
         for k in range(s.n_pairs[b]):
             p = s.pair_p[b, k]
             q = s.pair_q[b, k]
-            dx = self.g.min_image_x(ti.cast(s.x[b, p] - s.x[b, q], ti.f64))
-            dz = self.g.min_image_z(ti.cast(s.z[b, p] - s.z[b, q], ti.f64))
+            dx, dz = self.flight.separation(b, p, q, tau)
             r2 = dx * dx + dz * dz
             if r2 < d2:
                 dist = ti.sqrt(r2)
@@ -91,6 +102,7 @@ class PairSweep:
                     inv = 1.0 / dist
                     nx_ = dx * inv
                     nz_ = dz * inv
+                # The relative velocity: that of the flights' intercepts (gravity cancels).
                 g = ti.Vector([ti.cast(s.vx[b, p] - s.vx[b, q], ti.f64),
                                ti.cast(s.vz[b, p] - s.vz[b, q], ti.f64)])
                 # Approaching iff g . dr < 0: the sign needs no square root, so the branch
@@ -112,19 +124,18 @@ class PairSweep:
                     else:
                         j, loss = smooth_impulse(g, n, un, e, e_t)
                         energy -= loss
-                    s.vx[b, p] = ti.cast(s.vx[b, p] - j[0], real)
-                    s.vz[b, p] = ti.cast(s.vz[b, p] - j[1], real)
-                    s.vx[b, q] = ti.cast(s.vx[b, q] + j[0], real)
-                    s.vz[b, q] = ti.cast(s.vz[b, q] + j[1], real)
+                    self.flight.kick(b, p, -j[0], -j[1], tau)
+                    self.flight.kick(b, q, j[0], j[1], tau)
+                    speed2 = ti.max(speed2, ti.max(self.bound.speed2_of(b, p, cx, cz),
+                                                   self.bound.speed2_of(b, q, cx, cz)))
                     n_coll += 1.0
                     virial += d * 0.5 * (1.0 + e) * vn
                     if backoff != 0:
-                        tau = contact_time(gdr, g, r2, d2, dt, dt_margin)
-                        self._move_apart(b, q, p, j[0] * tau, j[1] * tau)
-                        self.walls.note_moved(b, p, zw)
-                        self.walls.note_moved(b, q, zw)
-                        dx -= 2.0 * j[0] * tau
-                        dz -= 2.0 * j[1] * tau
+                        t_c = contact_time(gdr, g, r2, d2, dt, dt_margin)
+                        jump = ti.max(jump, self._move_apart(b, q, p, j[0] * t_c, j[1] * t_c,
+                                                             zw, tau, gravity))
+                        dx -= 2.0 * j[0] * t_c
+                        dz -= 2.0 * j[1] * t_c
                         r2 = dx * dx + dz * dz
                 # After a back-off the pair is at contact up to round-off; a push of that size
                 # is noise, and testing for it exactly would be a coin flip for the branch
@@ -135,12 +146,10 @@ class PairSweep:
                         nx_ = dx / dist
                         nz_ = dz / dist
                     half = 0.5 * (d - dist)
-                    self._move_apart(b, p, q, half * nx_, half * nz_)
-                    if ti.static(self.g.periodic_z):
-                        s.z[b, p] = ti.cast(self.g.wrap_z(s.z[b, p]), real)
-                        s.z[b, q] = ti.cast(self.g.wrap_z(s.z[b, q]), real)
-                    self.walls.note_moved(b, p, zw)
-                    self.walls.note_moved(b, q, zw)
+                    jump = ti.max(jump, self._move_apart(b, p, q, half * nx_, half * nz_, zw,
+                                                         tau, gravity))
+        s.speed2[b] = speed2
+        s.jump_max[b] = jump
         s.counters[b, Counter.MAX_OVERLAP] = ti.max(s.counters[b, Counter.MAX_OVERLAP], max_ov)
         s.bump(b, Counter.OVERLAP_SUM, ov_sum)
         s.bump(b, Counter.OVERLAP_COUNT, ov_count)

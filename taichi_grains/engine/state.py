@@ -37,10 +37,16 @@ class Counter:
 COUNTER_NAMES = tuple(name.lower() for name, _ in sorted(
     ((k, v) for k, v in vars(Counter).items() if k.isupper()), key=lambda item: item[1]))
 
-# The bookkeeping besides positions and velocities that the next step depends on: the step
-# count (time, drive phase), the Verlet list and its reference positions, the x order of the
-# last build and the predicted common shift. Restoring it continues a run bit for bit.
-CHECKPOINT_KEYS = ("step", "x0", "z0", "x_order", "pair_p", "pair_q", "mean_shift", "mean_v")
+# The bookkeeping besides positions and velocities that the next step depends on, restored bit
+# for bit: the step count (time, drive phase), the flights' origin and intercepts
+# (engine/flight.py), the Verlet list, the x order of the last build, and the rebuild bound
+# (engine/skin_bound.py). Per particle, per pair, per system: (checkpoint key, field name).
+PARTICLE_KEYS = (("flight_x", "x"), ("flight_z", "z"), ("flight_vz", "vz"),
+                 ("x_order", "x_order"), ("jump", "jump"))
+PAIR_KEYS = (("pair_p", "pair_p"), ("pair_q", "pair_q"))
+SYSTEM_KEYS = (("origin_step", "origin_step"), ("frame_v", "frame_v"), ("speed2", "speed2"),
+               ("travel", "travel"), ("jump_max", "jump_max"))
+CHECKPOINT_KEYS = ("step",) + tuple(k for k, _ in PARTICLE_KEYS + PAIR_KEYS + SYSTEM_KEYS)
 
 
 @ti.data_oriented
@@ -76,15 +82,23 @@ class SystemState:
             fb.dense(ti.i, n).place(f)
             return f
 
+        # Each particle's flight (engine/flight.py): position [m] and velocity [m/s] it would
+        # have had at its system's origin step on its present parabola.
         self.x = field(self.real, (B, NM))
         self.z = field(self.real, (B, NM))
         self.vx = field(self.real, (B, NM))
         self.vz = field(self.real, (B, NM))
+        self.origin_step = vector(ti.i64, B)
         # Angular velocity about +y [rad/s]; only rough engines allocate and use it.
         self.w = field(self.real, (B, NM)) if self.rough else None
-        # Positions at the last pair-list build [m] (the rebuild test's reference).
-        self.x0 = field(self.real, (B, NM))
-        self.z0 = field(self.real, (B, NM))
+        # The rebuild bound (engine/skin_bound.py): the frame's velocity c [m/s], the running
+        # maximum of |V - c|^2 [m^2/s^2], the travel [m], each particle's corrections [m] and
+        # the largest of those.
+        self.frame_v = field(ti.f64, (B, 2))
+        self.speed2 = vector(ti.f64, B)
+        self.travel = vector(ti.f64, B)
+        self.jump = field(ti.f64, (B, NM))
+        self.jump_max = vector(ti.f64, B)
         self.pair_p = field(ti.i32, (B, PM))
         self.pair_q = field(ti.i32, (B, PM))
         self.n_pairs = vector(ti.i32, B)  # < 0: build on the next step
@@ -110,9 +124,6 @@ class SystemState:
         self.scratch_p = field(ti.i32, (B, PM + 1))
         self.scratch_q = field(ti.i32, (B, PM + 1))
         self.scratch_row = field(ti.i32, (B, PM))
-        # Mean displacement since the last build and mean velocity after the last step [m], [m/s].
-        self.mean_shift = field(ti.f64, (B, 2))
-        self.mean_v = field(ti.f64, (B, 2))
         self.params = params_module.SystemParams.field()
         fb.dense(ti.i, B).place(self.params)
         self.counters = field(ti.f64, (B, len(COUNTER_NAMES)))
@@ -177,8 +188,10 @@ class SystemState:
             self.w.from_numpy(spin.astype(np_real))
         self._store_params(*params_module.pack(systems, B))
         self.counters.fill(0.0)
-        self.step_count.from_numpy(np.array([s.get("start_step", 0) for s in systems]
-                                             + [0] * (B - len(systems)), dtype=np.int64))
+        start = np.array([s.get("start_step", 0) for s in systems] + [0] * (B - len(systems)),
+                         dtype=np.int64)
+        self.step_count.from_numpy(start)
+        self.origin_step.from_numpy(start)  # the loaded state is the flight at this step
         self.status.fill(STATUS_OK)
         self.status_particle.fill(-1)
         self.status_value.fill(0.0)
@@ -186,8 +199,6 @@ class SystemState:
         self.frames_done.fill(0)
         self.n_pairs.fill(-1)  # forces a neighbour-list build on the first step
         self.n_wall.fill(-1)  # and a wall-candidate list
-        self.mean_shift.fill(0.0)
-        self.mean_v.fill(0.0)
         self.restore([s.get("checkpoint") for s in systems])
 
     def n_particles(self) -> np.ndarray:
@@ -199,27 +210,27 @@ class SystemState:
         n = self.n_particles()
         m = self.n_pairs.to_numpy()
         step = self.step_count.to_numpy()
-        x0, z0, order = self.x0.to_numpy(), self.z0.to_numpy(), self.x_order.to_numpy()
-        pp, pq = self.pair_p.to_numpy(), self.pair_q.to_numpy()
-        shift, mv = self.mean_shift.to_numpy(), self.mean_v.to_numpy()
+        arrays = {name: getattr(self, name).to_numpy()
+                  for _, name in PARTICLE_KEYS + PAIR_KEYS + SYSTEM_KEYS}
         out = []
         for b in range(self.B):
             k = max(int(m[b]), 0)
-            out.append({"step": int(step[b]), "x0": x0[b, :n[b]].astype(float).tolist(),
-                        "z0": z0[b, :n[b]].astype(float).tolist(),
-                        "x_order": order[b, :n[b]].tolist(), "pair_p": pp[b, :k].tolist(),
-                        "pair_q": pq[b, :k].tolist(), "mean_shift": shift[b].tolist(),
-                        "mean_v": mv[b].tolist(), "built": int(m[b]) >= 0})
+            cp = {"step": int(step[b]), "built": int(m[b]) >= 0}
+            for key, name in PARTICLE_KEYS:
+                cp[key] = arrays[name][b, :n[b]].tolist()
+            for key, name in PAIR_KEYS:
+                cp[key] = arrays[name][b, :k].tolist()
+            for key, name in SYSTEM_KEYS:
+                cp[key] = arrays[name][b].tolist()
+            out.append(cp)
         return out
 
     def restore(self, checkpoints: list) -> None:
         """Put back the bookkeeping of ``checkpoint()`` (None entries: a fresh start)."""
         if not any(cp is not None for cp in checkpoints):
             return
-        fields = {"x0": self.x0, "z0": self.z0, "x_order": self.x_order,
-                  "pair_p": self.pair_p, "pair_q": self.pair_q, "mean_shift": self.mean_shift,
-                  "mean_v": self.mean_v}
-        arrays = {name: f.to_numpy() for name, f in fields.items()}
+        keys = PARTICLE_KEYS + PAIR_KEYS + SYSTEM_KEYS
+        arrays = {name: getattr(self, name).to_numpy() for _, name in keys}
         step = self.step_count.to_numpy()
         n_pairs = self.n_pairs.to_numpy()
         for b, cp in enumerate(checkpoints):
@@ -227,20 +238,25 @@ class SystemState:
                 continue
             missing = [k for k in CHECKPOINT_KEYS if k not in cp]
             if missing:
-                raise ValueError(f"checkpoint of system {b} lacks {missing}")
+                raise ValueError(f"checkpoint of system {b} lacks {missing}: it was written by"
+                                 " another engine revision; start the run afresh")
             step[b] = cp["step"]
-            for name in fields:
-                values = np.asarray(cp[name])
-                arrays[name][b, :len(values)] = values
+            for key, name in keys:
+                values = np.asarray(cp[key])
+                if values.ndim == 0 or name in dict(SYSTEM_KEYS).values():
+                    arrays[name][b] = values
+                else:
+                    arrays[name][b, :len(values)] = values
             n_pairs[b] = len(cp["pair_p"]) if cp.get("built", True) else -1
-        for name, f in fields.items():
-            f.from_numpy(arrays[name])
+        for _, name in keys:
+            getattr(self, name).from_numpy(arrays[name])
         self.step_count.from_numpy(step)
         self.n_pairs.from_numpy(n_pairs)
 
-    def arrays(self):
-        """Position (B, NM, 2) [m], velocity (B, NM, 2) [m/s] and angular velocity (B, NM)
-        [rad/s] (zeros for a smooth engine), float64."""
+    def stored_arrays(self):
+        """The stored flights: intercept position (B, NM, 2) [m] and velocity (B, NM, 2)
+        [m/s] at each system's origin step (engine/flight.py), and the angular velocity
+        (B, NM) [rad/s] (zeros for a smooth engine), float64."""
         pos = np.stack([self.x.to_numpy(), self.z.to_numpy()], axis=-1).astype(np.float64)
         vel = np.stack([self.vx.to_numpy(), self.vz.to_numpy()], axis=-1).astype(np.float64)
         spin = (self.w.to_numpy().astype(np.float64) if self.rough

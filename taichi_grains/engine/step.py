@@ -2,14 +2,16 @@
 
 One time step of one system (docs/model.md#time-step):
 
-1. ballistic drift, which also measures the rebuild test (engine/drift.py);
-2. the container's position and velocity at the new time (engine/geometry.py); the pair list
-   rebuilt if the test says so (engine/neighbours.py), the wall candidates remade if the pair
-   list was, or if the layer and the container moved too far (engine/wall_candidates.py);
+1. the time advances by dt; particles fly on their parabolas, which are evaluated where they
+   are read, so nothing is stored (engine/flight.py); the rebuild bound adds this step's flight
+   (engine/skin_bound.py);
+2. the container's position and velocity at the new time (engine/geometry.py); if the bound
+   says a contact could be missed, the flights are rebased to the present and the pair list is
+   built (engine/neighbours.py); the wall candidates are remade if the pair list was, or if the
+   frame and the container moved too far (engine/wall_candidates.py);
 3. ``n_sweeps`` times: a Gauss-Seidel sweep over the pairs (engine/pair_sweep.py), then the
-   bottom and lid impacts (engine/walls.py);
-4. the mean velocity for the next step's rebuild test, and the checks (engine/checks.py)
-   every ``CHECK_EVERY`` steps and before every recorded frame.
+   bottom and lid impacts (engine/walls.py); each impact gives new flights and tells the bound;
+4. the checks (engine/checks.py) every ``CHECK_EVERY`` steps and before every recorded frame.
 
 The systems loop is the only parallel loop; everything inside a system is serial (the sequential
 resolution needs it, and ~35 KB of state stays in L1/L2), so the result is bitwise reproducible
@@ -24,23 +26,25 @@ from .checks import CHECK_EVERY, STATUS_OK
 from .geometry import container_v, container_z
 
 # The parts of a step that ``Stepper.profile_part`` times one at a time, in kernel order.
-PROFILE_PARTS = ("drift", "build", "pair sweep", "walls", "mean velocity", "checks", "step")
+PROFILE_PARTS = ("rebase", "build", "pair sweep", "walls", "checks", "step")
 
 
 @ti.data_oriented
 class Stepper:
     """The kernels of one engine: ``advance`` (frames), ``rebuild_lists``, ``profile_part``.
 
-    ``parts`` holds the physics modules: ``state``, ``geometry``, ``drift``, ``pairs``
-    (``PairList``), ``wall_candidates``, ``pair_sweep``, ``walls`` (``WallSweep``), ``checks``;
-    ``record`` is the precision of the recorded frames (``ti.f32`` or ``ti.f64``).
+    ``parts`` holds the physics modules: ``state``, ``geometry``, ``flight``, ``bound``
+    (``SkinBound``), ``pairs`` (``PairList``), ``wall_candidates``, ``pair_sweep``, ``walls``
+    (``WallSweep``), ``checks``; ``record`` is the precision of the recorded frames
+    (``ti.f32`` or ``ti.f64``).
     """
 
-    def __init__(self, *, state, geometry, drift, pairs, wall_candidates, pair_sweep, walls,
-                 checks, record):
+    def __init__(self, *, state, geometry, flight, bound, pairs, wall_candidates, pair_sweep,
+                 walls, checks, record):
         self.s = state
         self.g = geometry
-        self.drift = drift
+        self.flight = flight
+        self.bound = bound
         self.pairs = pairs
         self.wall_candidates = wall_candidates
         self.pair_sweep = pair_sweep
@@ -49,47 +53,57 @@ class Stepper:
         self.rec = record
 
     @ti.func
+    def build(self, b, n, zw):
+        """Rebase system ``b``'s flights to the present step, build its pair list there
+        (bottom ``zw`` [m]) and start the rebuild bound."""
+        s = self.s
+        self.flight.rebase(b, n, s.params[b].dt, s.params[b].gravity)
+        self.pairs.build(b, n, zw)
+        self.bound.reset(b, n)
+
+    @ti.func
     def step(self, b):
         """One time step of system ``b``."""
-        # Parameters are read where they are used, in this order: under fast math the order
-        # of loads decides how LLVM regroups sums and products (docs/performance.md, trap 10),
-        # so it is part of the bit-exact result.
         s = self.s
         n = s.params[b].n
         dt = s.params[b].dt
         g = s.params[b].gravity
-        # The drift's predicted common z shift, for the wall candidates' bound.
-        s_x, s_z = self.drift.predicted_shift(b, dt, g)
-        rebuild = self.drift.all(b, n, dt, g)
         s.step_count[b] = s.step_count[b] + 1
         t = ti.cast(s.step_count[b], ti.f64) * dt
+        self.bound.advance(b, dt)
         zw = 0.0
         vw = 0.0
         if ti.static(not self.g.periodic_z):
             zw = container_z(s.params[b].amplitude, s.params[b].omega, t)
             vw = container_v(s.params[b].amplitude, s.params[b].omega, t)
-        if rebuild != 0 or s.n_pairs[b] < 0:
-            self.pairs.build(b, n, zw)
-            s_z = 0.0  # z0 = z now: the deviations start from zero
+        rebuilt = False
+        if s.n_pairs[b] < 0 or self.bound.exceeded(b):
+            self.build(b, n, zw)
+            rebuilt = True
+        tau = self.flight.elapsed(b, dt)
         if ti.static(not self.g.periodic_z):
-            if rebuild != 0 or self.wall_candidates.expired(b, s_z, zw):
-                self.wall_candidates.make(b, n, zw, s_z)
+            s_z = self.bound.frame_shift_z(b, tau, g)
+            if rebuilt or self.wall_candidates.expired(b, s_z, zw):
+                self.wall_candidates.make(b, n, zw, s_z, tau, g)
         for _ in range(s.params[b].n_sweeps):
-            self.pair_sweep.sweep(b, dt, zw)
+            self.pair_sweep.sweep(b, dt, zw, tau, g)
             if ti.static(not self.g.periodic_z):
-                self.walls.sweep(b, dt, zw, vw)
-        self.drift.mean_velocity(b, n)
+                self.walls.sweep(b, dt, zw, vw, tau)
         if s.step_count[b] % CHECK_EVERY == 0:
             self.checks.all(b)
 
     @ti.func
     def _record(self, b, k, out: ti.template(), spin_out: ti.template()):
         s = self.s
+        g = s.params[b].gravity
+        tau = self.flight.elapsed(b, s.params[b].dt)
         for i in range(s.params[b].n):
-            out[b, k, 0, i, 0] = ti.cast(s.x[b, i], self.rec)
-            out[b, k, 0, i, 1] = ti.cast(s.z[b, i], self.rec)
-            out[b, k, 1, i, 0] = ti.cast(s.vx[b, i], self.rec)
-            out[b, k, 1, i, 1] = ti.cast(s.vz[b, i], self.rec)
+            x, z = self.flight.position(b, i, tau, g)
+            vx, vz = self.flight.velocity(b, i, tau, g)
+            out[b, k, 0, i, 0] = ti.cast(x, self.rec)
+            out[b, k, 0, i, 1] = ti.cast(z, self.rec)
+            out[b, k, 1, i, 0] = ti.cast(vx, self.rec)
+            out[b, k, 1, i, 1] = ti.cast(vz, self.rec)
             if ti.static(s.rough):
                 spin_out[b, k, i] = ti.cast(s.w[b, i], self.rec)
 
@@ -122,8 +136,24 @@ class Stepper:
         """Build every system's pair list now; the wall candidates follow on the next step."""
         s = self.s
         for b in range(s.B):
-            self.pairs.build(b, s.params[b].n, s.bottom_now(self.g, b))
+            self.build(b, s.params[b].n, s.bottom_now(self.g, b))
             s.n_wall[b] = -1  # the wall list's bound starts from a build: make it anew
+
+    @ti.kernel
+    def present_state(self, pos: ti.types.ndarray(ndim=3), vel: ti.types.ndarray(ndim=3)):
+        """Every particle's position (B, NM, 2) [m] and velocity (B, NM, 2) [m/s] at its
+        system's present step, evaluated from the flights (f64)."""
+        s = self.s
+        for b in range(s.B):
+            g = s.params[b].gravity
+            tau = self.flight.elapsed(b, s.params[b].dt)
+            for i in range(s.params[b].n):
+                x, z = self.flight.position(b, i, tau, g)
+                vx, vz = self.flight.velocity(b, i, tau, g)
+                pos[b, i, 0] = ti.cast(x, s.real)
+                pos[b, i, 1] = ti.cast(z, s.real)
+                vel[b, i, 0] = vx
+                vel[b, i, 1] = ti.cast(vz, s.real)
 
     @ti.kernel
     def profile_part(self, part: ti.i32, reps: ti.i32):
@@ -133,29 +163,27 @@ class Stepper:
         for b in range(1):
             n = s.params[b].n
             dt = s.params[b].dt
+            g = s.params[b].gravity
+            tau = self.flight.elapsed(b, dt)
             if ti.static(not self.g.periodic_z):
                 # The pair sweep adds to the wall candidates, and the walls visit them.
                 if s.n_wall[b] < 0:
-                    self.wall_candidates.make(b, n, s.bottom_now(self.g, b), 0.0)
+                    self.wall_candidates.make(b, n, s.bottom_now(self.g, b), 0.0, tau, g)
             for _ in range(reps):
                 if part == 0:
-                    # Kept, so that the rebuild test is not optimised away.
-                    needed = self.drift.all(b, n, dt, s.params[b].gravity)
-                    s.frames_done[b] = s.frames_done[b] + needed
+                    self.flight.rebase(b, n, dt, g)
                 elif part == 1:
                     self.pairs.build(b, n, s.bottom_now(self.g, b))
                 elif part == 2:
-                    self.pair_sweep.sweep(b, dt, s.bottom_now(self.g, b))
+                    self.pair_sweep.sweep(b, dt, s.bottom_now(self.g, b), tau, g)
                 elif part == 3:
                     if ti.static(not self.g.periodic_z):
                         t = ti.cast(s.step_count[b], ti.f64) * dt
                         amplitude = s.params[b].amplitude
                         omega = s.params[b].omega
                         self.walls.sweep(b, dt, container_z(amplitude, omega, t),
-                                         container_v(amplitude, omega, t))
+                                         container_v(amplitude, omega, t), tau)
                 elif part == 4:
-                    self.drift.mean_velocity(b, n)
-                elif part == 5:
                     self.checks.all(b)
                 else:
                     self.step(b)

@@ -3,16 +3,15 @@
 The wall sweep (engine/walls.py) visits this list, not all N. The list holds every particle
 within WALL_REACH = 2 SKIN d + WALL_SLACK d of touching a wall when it is made. A particle not
 listed moves, until the next pair-list build, by at most 2 SKIN d plus the change of the common
-shift: by the rebuild test (engine/neighbours.py), its deviation from the common shift stays
-below SKIN d, at the list's making and now. So the list holds while the common shift and the
+shift: by the rebuild bound (engine/skin_bound.py), its deviation from the freely falling frame
+stays below SKIN d, at the list's making and now. So the list holds while that frame and the
 container have together moved less than WALL_SLACK d since it was made
 (docs/model.md#wall-candidates).
 
 It is made again at every pair-list build and whenever that budget is spent; a particle that
 the pair sweep moves (a back-off or a push, which no bound covers) is added if it is then near a
 wall. Wall impacts of different particles are independent, so the result is that of the sweep
-over all particles, bit for bit (tests/test_wall_candidates.py). The list is made outside the
-drift: code added to the drift's loop changes how the compiler orders its sums.
+over all particles, bit for bit (tests/test_wall_candidates.py).
 """
 
 
@@ -35,9 +34,10 @@ class WallCandidates:
     """The wall-candidate list of one engine's systems (``state``; ``geometry``; the skin
     length SKIN d [m])."""
 
-    def __init__(self, state, geometry, skin_length: float):
+    def __init__(self, state, geometry, flight, skin_length: float):
         self.s = state
         self.g = geometry
+        self.flight = flight
         d = geometry.d
         # WALL_TINY covers the round-off of the tests, f32 storage included.
         self.tiny = 1e-4 * d
@@ -45,13 +45,14 @@ class WallCandidates:
         self.hold = WALL_SLACK * d - self.tiny
 
     @ti.func
-    def make(self, b, n, zw, s_z):
-        """Make system ``b``'s list for the container bottom ``zw`` [m] and the predicted
-        common z shift ``s_z`` [m] of this step."""
+    def make(self, b, n, zw, s_z, tau, g):
+        """Make system ``b``'s list for the container bottom ``zw`` [m] and the frame's z
+        shift ``s_z`` [m] at ``tau`` [s] after the flights' origin (gravity ``g``)."""
         s = self.s
         m = 0
         for i in range(n):
-            near = near_wall(ti.cast(s.z[b, i], ti.f64), zw, self.g.r, self.g.Lz, self.reach)
+            _, zi = self.flight.position(b, i, tau, g)
+            near = near_wall(zi, zw, self.g.r, self.g.Lz, self.reach)
             s.wall_flag[b, i] = near
             s.wall_list[b, m] = i  # branch-free compaction: kept if near
             m += near
@@ -61,19 +62,21 @@ class WallCandidates:
 
     @ti.func
     def expired(self, b, s_z, zw):
-        """True if the list must be made again: none yet, or the common shift and the
-        container have moved WALL_SLACK d since it was made."""
+        """True if the list must be made again: none yet, or the frame (``s_z`` [m]) and the
+        container (``zw`` [m]) have moved WALL_SLACK d since it was made."""
         s = self.s
         return (s.n_wall[b] < 0
                 or ti.abs(s_z - s.wall_ref[b, 0]) + ti.abs(zw - s.wall_ref[b, 1]) >= self.hold)
 
     @ti.func
-    def note_moved(self, b, i, zw):
-        """The pair sweep moved particle ``i`` (a back-off or a push), which no bound covers:
-        list it if it is now near a wall and not listed yet."""
+    def note_moved(self, b, i, zw, tau, g):
+        """The pair sweep moved particle ``i`` (a back-off or a push), which the list's bound
+        does not cover: list it if it is now near a wall (bottom at ``zw`` [m]) and not listed
+        yet (``tau`` [s] after the flights' origin, gravity ``g`` [m/s^2])."""
         if ti.static(not self.g.periodic_z):
             s = self.s
-            if s.wall_flag[b, i] == 0 and near_wall(ti.cast(s.z[b, i], ti.f64), zw, self.g.r,
+            _, zi = self.flight.position(b, i, tau, g)
+            if s.wall_flag[b, i] == 0 and near_wall(zi, zw, self.g.r,
                                                     self.g.Lz, self.tiny) != 0:
                 s.wall_flag[b, i] = 1
                 s.wall_list[b, s.n_wall[b]] = i

@@ -1,6 +1,8 @@
 """Bottom and lid impacts: the rebound off a moving wall, smooth or rough (step 3 of a step).
 
-The walls are infinitely massive and move with v_c(t) (engine/geometry.py). With the wall
+The walls are infinitely massive and move with v_c(t) (engine/geometry.py). The particle's
+height and velocity are evaluated from its flight (engine/flight.py), and an impact gives it a
+new flight. With the wall
 normal n into the domain (+z at the bottom, -z under the lid) and the velocity u = v - v_c z
 relative to the wall, an impact with u_n < 0 gives (docs/model.md#wall-impact)
 
@@ -65,28 +67,32 @@ def rough_wall_tangential(vx, w, t_x, dvz, radius, mu, beta0, q_ratio, q_mass, s
 
 @ti.data_oriented
 class WallSweep:
-    """Bottom and lid impacts of one engine's systems (``state``; ``geometry``; ``candidates``:
-    the ``WallCandidates`` the sweep visits)."""
+    """Bottom and lid impacts of one engine's systems (``state``; ``geometry``; ``flight``:
+    the ``Flight`` the positions are read from; ``bound``: the ``SkinBound`` told of each
+    impact; ``candidates``: the ``WallCandidates`` the sweep visits)."""
 
-    def __init__(self, state, geometry, candidates):
+    def __init__(self, state, geometry, flight, bound, candidates):
         self.s = state
         self.g = geometry
+        self.flight = flight
+        self.bound = bound
         self.candidates = candidates
 
     @ti.func
-    def impact(self, b, i, zw, vw, omega, dt, e_t, v_rest, g, law, backoff, friction, q_ratio,
-               q_mass, spin_wall):
+    def impact(self, b, i, zw, vw, omega, dt, tau, e_t, v_rest, g, law, backoff, friction,
+               q_ratio, q_mass, spin_wall):
         """Bottom or lid impact of particle ``i`` (bottom at ``zw`` [m] moving with ``vw``
-        [m/s]; drive ``omega`` [rad/s], step ``dt`` [s], gravity ``g`` [m/s^2], the wall
-        ``law`` and ``friction``), then the clamp."""
+        [m/s]; drive ``omega`` [rad/s], step ``dt`` [s], ``tau`` [s] after the flights'
+        origin, gravity ``g`` [m/s^2], the wall ``law`` and ``friction``), then the clamp.
+        Returns |V - c|^2 [m^2/s^2] and the particle's corrections since the build J_i [m]
+        for the rebuild bound (frame velocity c: ``SkinBound``; zeros if it did not touch)."""
         s = self.s
         real = s.real
         r = self.g.r
         z_bottom = zw + r
         z_lid = zw + self.g.Lz - r
-        zi = ti.cast(s.z[b, i], ti.f64)
-        vzi = ti.cast(s.vz[b, i], ti.f64)
-        vxi = ti.cast(s.vx[b, i], ti.f64)
+        _, zi = self.flight.position(b, i, tau, g)
+        vxi, vzi = self.flight.velocity(b, i, tau, g)
         pen = z_bottom - zi
         sign = 1.0  # wall normal, into the domain
         z_wall = z_bottom
@@ -94,20 +100,25 @@ class WallSweep:
             pen = zi - z_lid
             sign = -1.0
             z_wall = z_lid
+        speed2 = 0.0
+        jump = 0.0
         if pen > 0.0:
             s.counters[b, Counter.MAX_WALL_PENETRATION] = ti.max(
                 s.counters[b, Counter.MAX_WALL_PENETRATION], pen)
+            z_new = zi
+            vz_new = vzi
+            x_shift = 0.0
             un = sign * (vzi - vw)
             if un < 0.0:
                 u_c = un  # normal velocity relative to the wall at the impact
-                tau = 0.0
+                t_c = 0.0
                 # Relative normal acceleration of particle and wall, -g - z_w'' with
                 # z_w'' = -omega^2 z_w: under gravity and a vibrating wall the relative motion
                 # within the step is a parabola, not a line.
                 acc = sign * (-g + omega * omega * zw)
                 if backoff != 0:
-                    tau = wall_contact_time(un, acc, pen, dt)
-                    u_c = ti.min(un - acc * tau, 0.0)
+                    t_c = wall_contact_time(un, acc, pen, dt)
+                    u_c = ti.min(un - acc * t_c, 0.0)
                 vn = -u_c
                 e = impact_restitution(law, vn, v_rest)
                 vx_new = vxi
@@ -115,9 +126,9 @@ class WallSweep:
                     vx_new = e_t * vxi
                 vz_new = vzi - (1.0 + e) * un * sign
                 if backoff != 0:
-                    u_end, gap = wall_replay(e, u_c, acc, tau)
+                    u_end, gap = wall_replay(e, u_c, acc, t_c)
                     vz_new = vw + sign * u_end
-                    zi = z_wall + sign * gap
+                    z_new = z_wall + sign * gap
                 spin_energy = 0.0
                 if ti.static(s.rough):
                     wi = ti.cast(s.w[b, i], ti.f64)
@@ -126,28 +137,40 @@ class WallSweep:
                         q_mass, spin_wall)
                     s.w[b, i] = ti.cast(w_new, real)
                     spin_energy = 0.5 * s.params[b].inertia_q * r * r * (w_new * w_new - wi * wi)
+                # The new horizontal flight keeps x now; a back-off replays the last t_c with
+                # it.
                 if backoff != 0:
-                    s.x[b, i] = ti.cast(self.g.wrap_x(s.x[b, i] + (vx_new - vxi) * tau), real)
+                    x_shift = (vx_new - vxi) * t_c
+                s.x[b, i] = ti.cast(s.x[b, i] + x_shift - (vx_new - vxi) * tau, real)
+                s.vx[b, i] = ti.cast(vx_new, real)
+                x_shift = ti.abs(x_shift)
                 s.bump(b, Counter.WALL_COLLISIONS, 1.0)
                 s.bump(b, Counter.WALL_ENERGY, 0.5 * (
                     vx_new * vx_new + vz_new * vz_new - vxi * vxi - vzi * vzi) + spin_energy)
-                s.vz[b, i] = ti.cast(vz_new, real)
-                s.vx[b, i] = ti.cast(vx_new, real)
-            if sign * (zi - z_wall) < 0.0:
-                s.bump(b, Counter.CORRECTION_ENERGY, g * (z_wall - zi))
-                zi = z_wall
-            s.z[b, i] = ti.cast(zi, real)
+            if sign * (z_new - z_wall) < 0.0:
+                s.bump(b, Counter.CORRECTION_ENERGY, g * (z_wall - z_new))
+                z_new = z_wall
+            self.flight.set_vertical(b, i, z_new, vz_new, tau, g)
+            jump = self.bound.add_jump(b, i, ti.abs(z_new - zi) + x_shift)
+            speed2 = self.bound.speed2_of(b, i, s.frame_v[b, 0], s.frame_v[b, 1])
+        return speed2, jump
 
     @ti.func
-    def sweep(self, b, dt, zw, vw):
+    def sweep(self, b, dt, zw, vw, tau):
         """Bottom and lid impacts of system ``b``'s wall candidates."""
         # A particle not listed cannot touch a wall, and the wall impacts of different
         # particles are independent, so this is the sweep over every particle, but for the
         # order of the counter sums.
         s = self.s
         q_ratio, q_mass, spin_pair = spin_factors(s.params[b].inertia_q, self.g.r)
+        speed2 = s.speed2[b]
+        jump = s.jump_max[b]
         for k in range(s.n_wall[b]):
-            self.impact(b, s.wall_list[b, k], zw, vw, s.params[b].omega, dt, s.params[b].e_t,
-                        s.params[b].v_rest, s.params[b].gravity, s.params[b].wall_law,
-                        s.params[b].backoff, s.params[b].wall_friction, q_ratio, q_mass,
-                        2.0 * spin_pair)
+            v2, j = self.impact(b, s.wall_list[b, k], zw, vw, s.params[b].omega, dt, tau,
+                                s.params[b].e_t, s.params[b].v_rest, s.params[b].gravity,
+                                s.params[b].wall_law, s.params[b].backoff,
+                                s.params[b].wall_friction, q_ratio, q_mass, 2.0 * spin_pair)
+            speed2 = ti.max(speed2, v2)
+            jump = ti.max(jump, j)
+        s.speed2[b] = speed2
+        s.jump_max[b] = jump
