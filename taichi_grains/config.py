@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .capacity import capacity_error
 from .errors import ConfigError
 from .laws import (
     ConstantRestitution,
@@ -61,6 +62,8 @@ PLACEMENTS = ("random", "lattice")
 DEFAULT_STEP_FRACTION = 0.025
 UNSAFE_STEP_FRACTION = 0.1
 DEFAULT_MAX_DT = 1.0e-5
+# Largest particle and frame counts (the engine counts with 32-bit integers).
+MAX_COUNT = 2**31 - 1
 
 
 def _fail(name: str, value, unit: str, rule: str, fix: str):
@@ -69,9 +72,14 @@ def _fail(name: str, value, unit: str, rule: str, fix: str):
 
 
 def _is_real(value) -> bool:
-    # numbers.Real admits NumPy scalars (np.float64, np.int64, ...); bools are refused.
-    return (isinstance(value, numbers.Real) and not isinstance(value, (bool, np.bool_))
-            and math.isfinite(value))
+    # numbers.Real admits NumPy scalars (np.float64, np.int64, ...); bools are refused, and so
+    # is an int too large for a float (10**400: math.isfinite would raise OverflowError).
+    if not isinstance(value, numbers.Real) or isinstance(value, (bool, np.bool_)):
+        return False
+    try:
+        return math.isfinite(float(value))
+    except OverflowError:
+        return False
 
 
 def _is_int(value) -> bool:
@@ -82,7 +90,7 @@ def _plain(value):
     """A NumPy scalar as the Python number it stands for (so configs compare, hash and go to
     JSON like any other); other values unchanged."""
     if isinstance(value, (bool, np.bool_)):
-        return value
+        return bool(value)
     if isinstance(value, numbers.Integral):
         return int(value)
     if isinstance(value, numbers.Real):
@@ -200,8 +208,11 @@ class SimulationConfig:
 
     # ---------------------------------------------------------------- validation
     def _validate(self):
-        if not _is_int(self.n_particles) or self.n_particles < 1:
-            _fail("n_particles", self.n_particles, "", "it must be an integer >= 1",
+        if not isinstance(self.periodic_z, bool):
+            _fail("periodic_z", self.periodic_z, "", "it must be True or False", "")
+        if not _is_int(self.n_particles) or not 1 <= self.n_particles <= MAX_COUNT:
+            _fail("n_particles", self.n_particles, "", f"it must be an integer in 1..{MAX_COUNT}"
+                  " (the engine counts with 32-bit integers)",
                   "Give at least one particle (the paper uses 700).")
         for name, unit, fix in (
             ("diameter", "m", "The paper uses 0.8e-3 m."),
@@ -259,19 +270,20 @@ class SimulationConfig:
                 not _is_real(self.rest_velocity) or self.rest_velocity < 0):
             _fail("rest_velocity", self.rest_velocity, "m/s", "it must be None or a number >= 0",
                   "Use None for 2 g dt, or 0 to disable the rest rule.")
-        if not _is_int(self.frames_per_cycle) or self.frames_per_cycle < 1:
-            _fail("frames_per_cycle", self.frames_per_cycle, "", "it must be an integer >= 1",
+        if not _is_int(self.frames_per_cycle) or not 1 <= self.frames_per_cycle <= MAX_COUNT:
+            _fail("frames_per_cycle", self.frames_per_cycle, "",
+                  f"it must be an integer in 1..{MAX_COUNT}",
                   "The paper records 50 frames per cycle.")
         if not _is_int(self.n_sweeps) or not 1 <= self.n_sweeps <= 1000:
             _fail("n_sweeps", self.n_sweeps, "", "it must be an integer in 1..1000",
                   "Use 1 (the default) or a few more for stiff clusters.")
         for name, allowed in (("overlap_correction", OVERLAP_CORRECTIONS),
                               ("precision", PRECISIONS), ("placement", PLACEMENTS)):
-            if getattr(self, name) not in allowed:
+            value = getattr(self, name)
+            # A str first: `in` on an array or other object would compare element-wise.
+            if not isinstance(value, str) or value not in allowed:
                 _fail(name, getattr(self, name), "", f"it must be one of {allowed}",
                       f"Use {allowed[0]!r}.")
-        if not isinstance(self.periodic_z, bool):
-            _fail("periodic_z", self.periodic_z, "", "it must be True or False", "")
         if self.gravity == 0 and self.gamma != 0:
             _fail("gamma", self.gamma, "", "Gamma = 4 pi^2 f^2 A / g is defined relative to"
                   " gravity, so gravity = 0 needs gamma = 0", "Set gamma=0.0 or a gravity > 0.")
@@ -281,6 +293,25 @@ class SimulationConfig:
                   "Set gamma=0.0 and gravity=0.0, or periodic_z=False.")
         if not _is_int(self.seed) or self.seed < 0:
             _fail("seed", self.seed, "", "it must be an integer >= 0", "")
+        # The same rule the placement uses (capacity.py), so that a config that cannot be placed
+        # is refused here and not only when a run starts.
+        message = capacity_error(self.n_particles, d, self.width, self.height, self.placement)
+        if message:
+            raise ConfigError(message)
+        self._validate_timing()
+
+    def _validate_timing(self):
+        """The driving, the time step and the frame count: finite, safe and bounded."""
+        d = self.diameter
+        try:  # (2 pi f)^2 raises OverflowError for f above ~1e153 Hz
+            speed = self.max_relative_speed
+        except OverflowError:
+            speed = math.nan
+        if not math.isfinite(speed):
+            _fail("gamma", self.gamma, "", f"the driving amplitude Gamma g / (2 pi f)^2 and peak"
+                  f" velocity Gamma g / (2 pi f) at g = {self.gravity!r} m/s^2 and frequency ="
+                  f" {self.frequency!r} Hz are not finite numbers",
+                  "Use physical values (the paper: Gamma 5 to 40, f 30 to 90 Hz).")
         if self.dt is not None:
             if not _is_real(self.dt) or self.dt <= 0:
                 _fail("dt", self.dt, "s", "it must be None or a finite number > 0",
@@ -293,9 +324,19 @@ class SimulationConfig:
                       f" (2 v0 + sqrt(2 g L_z)) a step moves {step:.3g} d, above the safe limit"
                       f" {UNSAFE_STEP_FRACTION} d (collisions would be missed)",
                       f"Use dt <= {safe:.3g} s (0.025 d per step), or dt=None.")
+        # Frames = duration f M + 1, computed so that it cannot overflow or divide by zero.
+        cycles = self.duration * self.frequency
+        if not cycles * self.frames_per_cycle <= 50_000_000 or self.frame_interval <= 0:
+            _fail("duration", self.duration, "s", f"it gives {cycles * self.frames_per_cycle:.4g}"
+                  f" frames at f = {self.frequency!r} Hz and {self.frames_per_cycle} frames per"
+                  " cycle, above the limit of 50000000", "Shorten the run or lower"
+                  " frames_per_cycle.")
         if self.n_frames > 50_000_000:
             _fail("duration", self.duration, "s", f"it gives {self.n_frames} frames",
                   "Shorten the run or lower frames_per_cycle.")
+        if self.steps_per_frame > MAX_COUNT:
+            _fail("dt", self.dt, "s", f"it gives {self.steps_per_frame} steps per frame (limit"
+                  f" {MAX_COUNT})", "Use a larger dt, or dt=None.")
 
     # ---------------------------------------------------------------- derived values
     @property
@@ -460,16 +501,21 @@ class SimulationConfig:
 
     @classmethod
     def from_dict(cls, data: dict) -> SimulationConfig:
+        if not isinstance(data, dict):
+            raise ConfigError(f"SimulationConfig.from_dict({data!r}) is invalid: give a dict of"
+                              " fields, as to_dict writes it.")
         data = dict(data)
         known = {f.name for f in dataclasses.fields(cls)}
         unknown = set(data) - known
         if unknown:
-            raise ConfigError(f"SimulationConfig fields {sorted(unknown)} are unknown: known"
-                              f" fields are {sorted(known)}.")
-        data["restitution"] = law_from_dict(data["restitution"])
-        for name in ("wall_restitution", "friction", "wall_friction"):
+            raise ConfigError(f"SimulationConfig fields {sorted(map(str, unknown))} are unknown:"
+                              f" known fields are {sorted(known)}.")
+        for name in ("restitution", "wall_restitution", "friction", "wall_friction"):
             if data.get(name) is not None:
-                data[name] = law_from_dict(data[name])
+                try:
+                    data[name] = law_from_dict(data[name])
+                except ConfigError as err:
+                    raise ConfigError(f"SimulationConfig.{name}: {err}") from None
         return cls(**data)
 
     @classmethod

@@ -46,8 +46,12 @@ def _plain_fields(law) -> None:
 
 def _check_finite(law: str, name: str, value: float, *, lo: float, lo_open: bool, hi=None,
                   unit: str = "", fix: str = "") -> None:
-    ok = (isinstance(value, numbers.Real) and not isinstance(value, (bool, np.bool_))
-          and math.isfinite(value))
+    ok = isinstance(value, numbers.Real) and not isinstance(value, (bool, np.bool_))
+    if ok:
+        try:
+            ok = math.isfinite(float(value))
+        except OverflowError:  # an int too large for a float (10**400)
+            ok = False
     if ok:
         ok = value > lo if lo_open else value >= lo
     if ok and hi is not None:
@@ -152,7 +156,8 @@ class WetRestitution:
                       fix="The paper uses e_inf = 0.91.")
         _check_finite("WetRestitution", "viscosity", self.viscosity, lo=0.0, lo_open=True,
                       unit="Pa s", fix="Water is 1e-3 Pa s.")
-        if self.stokes_convention not in STOKES_CONVENTIONS:
+        if (not isinstance(self.stokes_convention, str)
+                or self.stokes_convention not in STOKES_CONVENTIONS):
             raise ConfigError(
                 f"WetRestitution.stokes_convention = {self.stokes_convention!r} is invalid: it must"
                 f" be one of {STOKES_CONVENTIONS}. Use 'paper' for the paper's single-sphere St."
@@ -239,12 +244,25 @@ def law_to_dict(law: RestitutionLaw) -> dict:
 
 
 def law_from_dict(data: dict) -> RestitutionLaw:
+    """The law ``law_to_dict`` made ``data`` from; ``ConfigError`` for anything else (a stored
+    config that is damaged, or written by hand)."""
+    if not isinstance(data, dict) or "type" not in data:
+        raise ConfigError(f"law = {data!r} is invalid: it must be a dict with a 'type' (one of"
+                          f" {sorted(LAW_CLASSES)}) and the law's fields, as law_to_dict writes"
+                          " it, e.g. {'type': 'DryRestitution', 'kappa': 0.1}.")
     data = dict(data)
     kind = data.pop("type")
-    if kind not in LAW_CLASSES:
+    if not isinstance(kind, str) or kind not in LAW_CLASSES:
         raise ConfigError(f"restitution type {kind!r} is unknown: use one of"
                           f" {sorted(LAW_CLASSES)}.")
-    return LAW_CLASSES[kind](**data)
+    cls = LAW_CLASSES[kind]
+    import dataclasses
+
+    known = [f.name for f in dataclasses.fields(cls)]
+    unknown = sorted(str(name) for name in set(data) - set(known))
+    if unknown:
+        raise ConfigError(f"{kind} fields {unknown} are unknown: its fields are {known}.")
+    return cls(**data)
 
 
 def law_by_name(name: str, **params) -> RestitutionLaw:

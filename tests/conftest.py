@@ -3,6 +3,26 @@ import pytest
 
 import taichi_grains as tg
 
+try:  # Property tests (tests/test_properties_*.py); hypothesis is in the "test" extra.
+    from hypothesis import HealthCheck, settings
+except ImportError:  # pragma: no cover - the property tests skip themselves then
+    settings = None
+else:
+    # Deterministic in CI (derandomize: the same examples every run) and no .hypothesis
+    # database written into the repo. "default": few examples, for the default suite;
+    # "validation": the wider search of `pytest -m validation` tests (they pick it themselves
+    # with @settings(parent=settings.get_profile("validation"))). HYPOTHESIS_PROFILE=...
+    # chooses another profile for a whole run.
+    _common = dict(deadline=None, derandomize=True, database=None,
+                   suppress_health_check=[HealthCheck.too_slow,
+                                          HealthCheck.function_scoped_fixture],
+                   print_blob=True)
+    settings.register_profile("default", max_examples=60, **_common)
+    settings.register_profile("validation", max_examples=600, **_common)
+    import os as _os
+
+    settings.load_profile(_os.environ.get("HYPOTHESIS_PROFILE", "default"))
+
 D = 0.8e-3  # paper diameter [m]
 
 

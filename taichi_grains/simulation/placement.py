@@ -12,13 +12,14 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
+from ..capacity import PLACEMENT_GAP, RANDOM_PLACEMENT_LIMIT, capacity_error, lattice_rows
 from ..config import SimulationConfig
 from ..errors import ConfigError
 
-# Random sequential addition jams near an area fraction of 0.547 in 2D; stay clear of it.
-RANDOM_PLACEMENT_LIMIT = 0.45
-# Initial gaps, so that no pair or wall starts in contact (in diameters).
-PLACEMENT_GAP = 1e-3
+# The capacity rule (also checked by SimulationConfig at construction) lives in capacity.py.
+__all__ = ["PLACEMENT_GAP", "RANDOM_PLACEMENT_LIMIT", "InitialState", "initial_spin",
+           "initial_state", "lattice_positions", "random_positions", "start_step",
+           "validate_initial_state"]
 
 
 @dataclass(frozen=True)
@@ -73,13 +74,9 @@ class InitialState:
 def random_positions(config: SimulationConfig) -> np.ndarray:
     """Non-overlapping random sequential placement from ``config.seed`` -> (N, 2) [m]."""
     c = config
-    if c.area_fraction > RANDOM_PLACEMENT_LIMIT:
-        raise ConfigError(
-            f"SimulationConfig.n_particles = {c.n_particles} is invalid for placement='random':"
-            f" it fills an area fraction {c.area_fraction:.3f} of the {c.width:g} m x"
-            f" {c.height:g} m container, and random placement jams near 0.55 (limit"
-            f" {RANDOM_PLACEMENT_LIMIT}). Use placement='lattice', fewer particles, or a larger"
-            " container.")
+    message = capacity_error(c.n_particles, c.diameter, c.width, c.height, "random")
+    if message:
+        raise ConfigError(message)
     rng = np.random.default_rng(c.seed)
     d = c.diameter * (1.0 + PLACEMENT_GAP)
     r = 0.5 * c.diameter
@@ -138,20 +135,10 @@ def lattice_positions(config: SimulationConfig) -> np.ndarray:
     c = config
     d = c.diameter
     gap = PLACEMENT_GAP * d
-    per_row = int(c.width // (d + gap))
-    spacing = c.width / per_row
-    # Rows offset by half a spacing; the close-packed row distance keeps neighbours >= d + gap
-    # apart whatever the jitter (at most half the spare room per row).
-    row_h = (d + gap) * math.sqrt(3.0) / 2.0
-    z0 = 0.5 * d + gap
-    n_rows_fit = int((c.height - 0.5 * d - gap - z0) // row_h) + 1 if c.height > d + 2 * gap else 0
-    n_rows = math.ceil(c.n_particles / per_row)
-    if n_rows > n_rows_fit:
-        raise ConfigError(
-            f"SimulationConfig.n_particles = {c.n_particles} is invalid: at most"
-            f" {per_row * n_rows_fit} particles fit in triangular rows of {per_row} in the"
-            f" {c.width:g} m x {c.height:g} m container. Use fewer particles or a larger"
-            " container.")
+    message = capacity_error(c.n_particles, d, c.width, c.height, "lattice")
+    if message:
+        raise ConfigError(message)
+    per_row, _, spacing, row_h, z0 = lattice_rows(d, c.width, c.height)
     rng = np.random.default_rng(c.seed)
     k = np.arange(c.n_particles)
     row, col = k // per_row, k % per_row
