@@ -2,7 +2,8 @@
 
 A writer writes a temporary file next to the target and renames it onto the target when it has
 finished (``os.replace`` is atomic on one file system), so a reader, a crash or a kill never
-leaves a half-written file under the final name.
+leaves a half-written file under the final name. The file is fsynced before the rename and
+its folder after it, so a power cut cannot leave a renamed but empty file either.
 """
 
 from __future__ import annotations
@@ -11,7 +12,7 @@ import contextlib
 import os
 import tempfile
 
-__all__ = ["atomic_path", "atomic_write"]
+__all__ = ["atomic_path", "atomic_write", "fsync_file", "fsync_folder"]
 
 
 @contextlib.contextmanager
@@ -42,11 +43,39 @@ def atomic_path(path: str | os.PathLike, suffix: str | None = None):
         umask = os.umask(0)
         os.umask(umask)
         os.chmod(tmp, 0o666 & ~umask)
+        # Durable: the data on disk before the rename, and the rename on disk after it, so
+        # that a power cut leaves the old file or the whole new one, never a renamed empty one.
+        fsync_file(tmp)
         os.replace(tmp, path)
+        fsync_folder(directory)
     except BaseException:
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
+
+
+def fsync_file(path: str) -> None:
+    """Flush the file's data and size to the disk (``os.fsync``)."""
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def fsync_folder(directory: str) -> None:
+    """Flush a folder's entries (a rename or a new file in it) to the disk; a no-op where
+    folders cannot be opened (not POSIX) or the file system refuses the fsync."""
+    try:
+        fd = os.open(directory, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:  # e.g. some network file systems: the rename itself has happened
+        pass
+    finally:
+        os.close(fd)
 
 
 def atomic_write(path: str | os.PathLike, write) -> None:

@@ -47,6 +47,8 @@ EXPECTED = (f"a trajectory file written by tg.Trajectory.save or io.hdf5.Traject
              f" (an .npz or HDF5 .h5 file with kind {TRAJECTORY_KIND!r})")
 # The arrays of a trajectory that have one row per frame.
 FRAME_ARRAYS = ("position", "velocity", "angular_velocity")
+# The engine state after the last step (N, 2), (N, 2), (N,).
+FINAL_ARRAYS = ("final_position", "final_velocity", "final_angular_velocity")
 SERIES = ("time", "container_z")
 
 

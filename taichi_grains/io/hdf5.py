@@ -38,10 +38,13 @@ Layout of an HDF5 trajectory (all SI units, lab frame):
 * root attributes: ``kind = "taichi_grains.trajectory"``, ``format_version``, ``config_json``
   (``SimulationConfig.to_json()``), ``metadata_json`` (strict JSON, see below), ``n_frames``
   (frames completely written; a reader trusts this, not the dataset lengths), ``complete``,
-  ``status``, ``message``;
+  ``status``, ``message``, and ``header_digest`` (SHA-256 of config_json, metadata_json and
+  n_frames; a reader refuses a file whose header does not match it);
 * datasets ``time`` (F,) and ``container_z`` (F,) float64, ``position`` and ``velocity``
   (F, N, 2) and, for rough spheres, ``angular_velocity`` (F, N) in the recording dtype
-  (float32 by default), chunked along frames (about 1 MiB a chunk), gzip level 4 + shuffle;
+  (float32 by default), chunked along frames (about 1 MiB a chunk), gzip level 4 + shuffle,
+  and a Fletcher-32 checksum on every chunk (so a damaged chunk is an error, not silently
+  wrong values; files without them still load);
 * after a finished run: ``final_position``, ``final_velocity`` (N, 2) and
   ``final_angular_velocity`` (N,) float64, the engine state after the last step.
 
@@ -72,6 +75,8 @@ this module knows no class that holds them. No Taichi.
 
 from __future__ import annotations
 
+import contextlib
+import hashlib
 import os
 from collections.abc import Mapping
 
@@ -82,6 +87,7 @@ from ..errors import ConfigError
 from .atomic import atomic_path
 from .format import (
     EXPECTED,
+    FINAL_ARRAYS,
     FORMAT_VERSION,
     FRAME_ARRAYS,
     HDF5_SUFFIXES,
@@ -132,15 +138,39 @@ def attr_str(attrs, name):
         value = value.item()
     return value
 
+# What h5py raises on a damaged file (a RuntimeError for a broken B-tree or free-space block,
+# an OSError for a bad checksum or a short read, ...): each becomes a ConfigError naming it.
+READ_ERRORS = (OSError, KeyError, ValueError, TypeError, RuntimeError, IndexError,
+               AttributeError, OverflowError)
+
+
+def header_digest(attrs) -> str:
+    """SHA-256 of what a reader trusts in the root attributes: config, metadata, frame count."""
+    text = "\n".join([str(attr_str(attrs, "config_json")), str(attr_str(attrs, "metadata_json")),
+                      str(int(attrs.get("n_frames", 0)))])
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+
 def open_file(path):
     """Open an HDF5 file for reading without the file lock (a run being written stays
     readable); ``ConfigError`` for a truncated or damaged one."""
     h5py = h5py_module()
     try:
         return h5py.File(path, "r", locking=False)
-    except OSError as err:
+    except READ_ERRORS as err:
         raise ConfigError(f"{path} cannot be read as an HDF5 trajectory ({err}); the file is"
                           f" truncated or damaged; expected {EXPECTED}.") from None
+
+def check_types(path, f) -> None:
+    """Every array must be stored as a standard little-endian IEEE float: a damaged datatype
+    message (no checksum covers it) would otherwise convert the values silently."""
+    h5t = h5py_module().h5t
+    standard = (h5t.IEEE_F32LE, h5t.IEEE_F64LE)
+    for name in (*SERIES, *FRAME_ARRAYS, *FINAL_ARRAYS):
+        if name in f and not any(f[name].id.get_type().equal(t) for t in standard):
+            raise ConfigError(f"{path}: the dataset {name!r} has a non-standard datatype"
+                              f" ({f[name].dtype}): the file is damaged; expected {EXPECTED}.")
+
 
 def check_file(path, f) -> int:
     """Check the kind and version of an open HDF5 file; returns the frames written."""
@@ -155,45 +185,63 @@ def check_file(path, f) -> int:
         raise ConfigError(f"{path} has kind {kind!r}; expected {EXPECTED}.")
     check_version(path, int(f.attrs.get("format_version", -1)))
     missing = [name for name in ("position", "velocity", *SERIES) if name not in f]
-    if missing or "config_json" not in f.attrs:
-        raise ConfigError(f"{path} is an HDF5 trajectory without"
-                          f" {missing or ['config_json']}: it is damaged.")
+    # Every HDF5 trajectory has both JSON attributes (the writer puts them in when it opens).
+    missing += [name for name in ("config_json", "metadata_json") if name not in f.attrs]
+    if missing:
+        raise ConfigError(f"{path} is an HDF5 trajectory without {missing}: it is damaged.")
+    stored = attr_str(f.attrs, "header_digest")
+    if stored is not None and stored != header_digest(f.attrs):
+        raise ConfigError(f"{path}: the header (config_json, metadata_json, n_frames) does not"
+                          " match its checksum (header_digest): the file is damaged; expected"
+                          f" {EXPECTED}.")
+    unknown = sorted(set(f.keys()) - {*SERIES, *FRAME_ARRAYS, *FINAL_ARRAYS})
+    if unknown:  # a damaged link name (a flipped bit), or a foreign file
+        raise ConfigError(f"{path} is an HDF5 trajectory with unknown objects {unknown[:5]}: it"
+                          f" is damaged or was written by another program; expected {EXPECTED}.")
+    check_types(path, f)
     written = int(f.attrs.get("n_frames", 0))
     lengths = [f[name].shape[0] for name in ("position", "velocity", *SERIES)]
     return max(0, min(written, *lengths))
 
 
-def read_header(path) -> tuple[SimulationConfig, dict, int]:
-    """(config, metadata, frames written) of an HDF5 trajectory, without reading frames."""
+@contextlib.contextmanager
+def reading(path):
+    """The open HDF5 file at ``path``; a damaged file's error becomes a ``ConfigError``."""
     f = open_file(path)
     try:
-        n = check_file(path, f)
-        config = parse_config(path, attr_str(f.attrs, "config_json"))
-        meta = parse_metadata(path, attr_str(f.attrs, "metadata_json") or "{}")
-    finally:
-        f.close()
-    return config, meta, n
-
-
-def read(path, frames) -> dict:
-    f = open_file(path)
-    try:
-        n = check_file(path, f)
-        config = parse_config(path, attr_str(f.attrs, "config_json"))
-        meta = parse_metadata(path, attr_str(f.attrs, "metadata_json") or "{}")
-        rows = frame_range(frames, n, path)
-        arrays = {name: (read_rows(f[name], rows) if name in f else None)
-                  for name in (*SERIES, *FRAME_ARRAYS)}
-        finals = {name: (f[name][()] if name in f else None)
-                  for name in ("final_position", "final_velocity", "final_angular_velocity")}
+        yield f
     except ConfigError:
         raise
-    except (OSError, KeyError, ValueError, TypeError) as err:
+    except READ_ERRORS as err:
         raise ConfigError(f"{path} cannot be read as an HDF5 trajectory ({type(err).__name__}:"
                           f" {err}); the file is truncated or damaged; expected"
                           f" {EXPECTED}.") from None
     finally:
-        f.close()
+        with contextlib.suppress(*READ_ERRORS):
+            f.close()
+
+
+def read_header(path) -> tuple[SimulationConfig, dict, int]:
+    """(config, metadata, frames written) of an HDF5 trajectory, without reading frames."""
+    with reading(path) as f:
+        n = check_file(path, f)
+        config = parse_config(path, attr_str(f.attrs, "config_json"))
+        meta = parse_metadata(path, attr_str(f.attrs, "metadata_json") or "{}")
+    return config, meta, n
+
+
+def read(path, frames) -> dict:
+    with reading(path) as f:
+        n = check_file(path, f)
+        config = parse_config(path, attr_str(f.attrs, "config_json"))
+        meta = parse_metadata(path, attr_str(f.attrs, "metadata_json") or "{}")
+        if config.rough and "angular_velocity" not in f:
+            raise ConfigError(f"{path} is an HDF5 trajectory of rough spheres without"
+                              " angular_velocity: it is damaged.")
+        rows = frame_range(frames, n, path)
+        arrays = {name: (read_rows(f[name], rows) if name in f else None)
+                  for name in (*SERIES, *FRAME_ARRAYS)}
+        finals = {name: (f[name][()] if name in f else None) for name in FINAL_ARRAYS}
     if not config.rough:
         arrays["angular_velocity"] = None
     return {"config": config, "metadata": meta, **arrays, **finals}
@@ -339,9 +387,9 @@ class TrajectoryWriter:
             f.attrs["config_json"] = config.to_json()
             f.attrs["n_frames"] = 0
             filters = {"compression": compression, "compression_opts": compression_opts,
-                       "shuffle": compression is not None}
+                       "shuffle": compression is not None, "fletcher32": True}
             if compression is None:
-                filters = {}
+                filters = {"fletcher32": True}
             shapes = {"position": (n, 2), "velocity": (n, 2)}
             if config.rough:
                 shapes["angular_velocity"] = (n,)
@@ -376,6 +424,7 @@ class TrajectoryWriter:
         attrs["complete"] = bool(complete)
         attrs["status"] = int(status) if isinstance(status, (int, np.integer)) else -3
         attrs["message"] = str(message or "")
+        attrs["header_digest"] = header_digest(attrs)
 
     def append(self, position, velocity, angular_velocity=None, *, first_frame: int | None = None,
                time=None, container_z=None) -> None:
@@ -438,6 +487,7 @@ class TrajectoryWriter:
             dset.resize(n + m, axis=0)
             dset[n:n + m] = value
         f.attrs["n_frames"] = n + m
+        f.attrs["header_digest"] = header_digest(f.attrs)
         self.n_frames = n + m
         f.flush()
 
@@ -466,7 +516,7 @@ class TrajectoryWriter:
                 value = np.asarray(value, dtype=np.float64)
                 if name in f:
                     del f[name]
-                f.create_dataset(name, data=value.reshape(shape))
+                f.create_dataset(name, data=value.reshape(shape), chunks=True, fletcher32=True)
             if metadata:
                 self._metadata.update(metadata)
             if status is None:

@@ -20,6 +20,7 @@ from ..errors import ConfigError
 from .atomic import atomic_write
 from .format import (
     EXPECTED,
+    FINAL_ARRAYS,
     FORMAT_VERSION,
     FRAME_ARRAYS,
     SERIES,
@@ -33,7 +34,8 @@ from .format import (
     parse_metadata,
 )
 
-FINAL_ARRAYS = ("final_position", "final_velocity", "final_angular_velocity")
+KNOWN_ARRAYS = {"kind", "format_version", "config_json", "metadata_json", *SERIES, *FRAME_ARRAYS,
+                *FINAL_ARRAYS}
 
 # ----------------------------------------------------------------------------- .npz
 def check_kind(path, files: set, data) -> None:
@@ -59,7 +61,9 @@ def check_kind(path, files: set, data) -> None:
     if kind != TRAJECTORY_KIND:
         raise ConfigError(f"{path} has kind {kind!r}; expected {EXPECTED}.")
 
-READ_ERRORS = (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile, zlib.error)
+# What np.load raises on a damaged zip (NotImplementedError: a flipped compression method).
+READ_ERRORS = (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile, zlib.error,
+               NotImplementedError, RuntimeError, OverflowError, IndexError)
 
 def read_header(path, data) -> tuple[set, SimulationConfig, dict, int]:
     """(array names, config, metadata, frames) of an open trajectory npz, checked."""
@@ -71,6 +75,11 @@ def read_header(path, data) -> tuple[set, SimulationConfig, dict, int]:
         raise ConfigError(f"{path} is a trajectory file without {sorted(missing)}: it is"
                           " damaged or was written by another program.")
     check_version(path, int(data["format_version"]))
+    unknown = files - KNOWN_ARRAYS
+    if "kind" in files and unknown:  # a damaged member name (a flipped bit), or a foreign file
+        raise ConfigError(f"{path} is a trajectory file with unknown arrays {sorted(unknown)}: it"
+                          " is damaged or was written by another program; expected"
+                          f" {EXPECTED}.")
     config = parse_config(path, str(data["config_json"]))
     meta = (parse_metadata(path, str(data["metadata_json"])) if "metadata_json" in files
             else {})

@@ -17,8 +17,6 @@ import json
 import math
 import os
 import time as _time
-import zipfile
-import zlib
 from collections.abc import Mapping
 
 import filelock
@@ -27,6 +25,7 @@ import numpy as np
 from ..config import ENGINE_REVISION, SimulationConfig
 from ..errors import ConfigError
 from ..io.atomic import atomic_write
+from ..io.npz import READ_ERRORS as NPZ_READ_ERRORS
 from ..jsonutil import dumps
 from .csv_table import column_type, csv_rows, csv_text, read_csv_table
 from .table_format import (
@@ -137,7 +136,7 @@ def read_series(stem: str, index: int, expected: SimulationConfig) -> dict:
     try:
         with np.load(path, allow_pickle=False) as data:
             arrays = {k: data[k] for k in data.files}
-    except (OSError, ValueError, EOFError, zipfile.BadZipFile, zlib.error) as err:
+    except NPZ_READ_ERRORS as err:
         raise ConfigError(f"{path}: cannot read the series of point {index} ({err}): the"
                           " file is truncated or not a sweep point file. Delete it and rerun"
                           " the sweep to recompute the point.") from None
@@ -195,7 +194,7 @@ def read_table(stem: str) -> tuple[dict, list]:
         meta, rows = json.loads(meta_text), json.loads(rows_text)
     except ConfigError:
         raise
-    except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile, zlib.error) as err:
+    except NPZ_READ_ERRORS as err:
         raise ConfigError(f"{path} cannot be read as a sweep table ({type(err).__name__}:"
                           f" {err}); the file is truncated or damaged; expected"
                           f" {EXPECTED_TABLE}.") from None
