@@ -66,6 +66,9 @@ def run(args) -> int:
     fmt = _output_format(args.out)
     if args.compression is not None and fmt != "hdf5":
         raise ConfigError(f"--compression applies to .h5 outputs, not {args.out!r}.")
+    from ..io.atomic import check_writable
+
+    check_writable(args.out, "--out")  # before the engine starts, not after its first chunk
     if fmt == "hdf5":
         from ..io.hdf5 import check_free
 

@@ -52,6 +52,9 @@ def run(args) -> int:
 
     base = config_from_args(args)
     grid = _grid_from_args(args)
+    from ..io.atomic import check_writable
+
+    check_writable(f"{args.out}.csv", "--out")  # before the engine starts
     init_engine(threads=args.threads)
     result = sweep(base, out=args.out, batch_size=args.batch_size,
                    progress=not args.no_progress, transient=args.transient, **grid)

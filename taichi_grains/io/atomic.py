@@ -12,7 +12,9 @@ import contextlib
 import os
 import tempfile
 
-__all__ = ["atomic_path", "atomic_write", "fsync_file", "fsync_folder"]
+from ..errors import ConfigError
+
+__all__ = ["atomic_path", "atomic_write", "check_writable", "fsync_file", "fsync_folder"]
 
 
 @contextlib.contextmanager
@@ -52,6 +54,28 @@ def atomic_path(path: str | os.PathLike, suffix: str | None = None):
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
+
+
+def check_writable(path: str | os.PathLike, what: str = "the output") -> None:
+    """``ConfigError`` now, before any work, if a file cannot be written at ``path``: its folder
+    cannot be made or written (tried with a real file: permission bits do not tell for root or
+    a read-only mount), or ``path`` is a folder. Makes the folder, as the writers do."""
+    path = os.fspath(path)
+    directory = os.path.dirname(os.path.abspath(path))
+    problem = None
+    if os.path.isdir(path):
+        problem = "it is a folder"
+    else:
+        try:
+            os.makedirs(directory, exist_ok=True)
+            fd, probe = tempfile.mkstemp(dir=directory, prefix=".tmp-probe-")
+            os.close(fd)
+            os.unlink(probe)
+        except OSError as err:
+            problem = f"its folder {directory} cannot be written ({err.strerror or err})"
+    if problem:
+        raise ConfigError(f"{what} {path!r} cannot be written: {problem}. Choose a path in a"
+                          " folder you can write to.")
 
 
 def fsync_file(path: str) -> None:

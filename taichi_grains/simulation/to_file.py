@@ -16,6 +16,7 @@ import numpy as np
 
 from ..config import SimulationConfig
 from ..errors import ConfigError, SimulationError
+from ..io.atomic import check_writable
 from ..io.format import HDF5_SUFFIXES, is_hdf5_name
 from ..io.hdf5 import TrajectoryWriter, check_free
 from . import driver
@@ -85,6 +86,7 @@ def simulate_to_file(config: SimulationConfig, path: str | os.PathLike, *,
     if not is_hdf5_name(path):
         raise ConfigError(f"simulate_to_file(path={path!r}): the file name must end in"
                           f" {' or '.join(HDF5_SUFFIXES)} (frames are streamed into HDF5).")
+    check_writable(path, f"simulate_to_file(path={path!r}): the file")
     check_free(path)
     writer: TrajectoryWriter | None = None
     # A continued run (InitialState.time > 0) records its frames at their true times.
