@@ -132,7 +132,10 @@ def _simulate_h5(config, out, args, start) -> int:
         print(f"interrupted: {_kept(out, before)}", file=sys.stderr)
         return EXIT_INTERRUPTED
     except OSError as err:
-        print(f"error: writing {out} failed ({err}); {_kept(out, before)}", file=sys.stderr)
+        if getattr(err, "n_frames", None) is not None:  # simulate_to_file said what it kept
+            print(f"error: writing {out} failed: {err}", file=sys.stderr)
+        else:
+            print(f"error: writing {out} failed ({err}); {_kept(out, before)}", file=sys.stderr)
         return EXIT_FAILED
     _report(config.n_frames, config, out, start)
     return EXIT_OK

@@ -109,6 +109,14 @@ def simulate_to_file(config: SimulationConfig, path: str | os.PathLike, *,
     except BaseException as err:
         if writer is not None:
             writer.__exit__(type(err), err, err.__traceback__)
+        if isinstance(err, OSError):  # a failed write (a full disk): say what was kept, where
+            kept = writer.n_frames if writer is not None else 0
+            failed = OSError(err.errno, f"{err.strerror or err}; kept the {kept} frames written"
+                             f" before in {path} (marked complete = false; read them with"
+                             " tg.Trajectory.load)" if kept else f"{err.strerror or err}; no"
+                             f" frame was written to {path}")
+            failed.path, failed.n_frames = path, kept
+            raise failed from err
         raise
     ok = info["status"] == 0
     writer.finish(metadata=meta, final_position=info["final_position"],
