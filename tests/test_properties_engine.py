@@ -22,7 +22,7 @@ from scipy.spatial import cKDTree
 import taichi_grains as tg
 
 pytest.importorskip("hypothesis")
-from hypothesis import given, settings  # noqa: E402
+from hypothesis import event, given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 
 OVERLAP_TOL = 0.10  # [d] in recorded frames (tests/test_hard_cases.py: e = 0 at Gamma = 60)
@@ -68,12 +68,14 @@ def engine_configs(draw, n_particles=(20,), rough=(False,)):
 def check_run(config):
     try:
         traj = tg.simulate(config)
+        event("finished")
     except tg.SimulationError as err:
         # A clear status naming the cause, and the frames before kept and sound.
         message = str(err)
-        assert any(word in message for word in ("too fast", "0.25 d", "overflow", "NaN",
-                                                "escaped", "outside")), message
+        assert any(cause in message for cause in ("0.25 d in one step", "overflowed", "NaN",
+                                                  "left the container")), message
         assert err.trajectory is not None
+        event(f"stopped: {message.split(': ', 1)[-1][:60]}")
         traj = err.trajectory
     assert_invariants(traj)
     return traj

@@ -268,7 +268,9 @@ def kill_sweep_once(tmp_path, ref, kind, rng, mode, trial) -> dict:
     assert same_rows(physics(resumed.rows), physics(ref.rows))
     for r in ref.rows:
         a, b = resumed.series(r["index"]), ref.series(r["index"])
-        assert a.keys() == b.keys() and all(np.array_equal(a[k], b[k]) for k in a)
+        assert a.keys() == b.keys()
+        for k in a:  # bit for bit, NaN where NaN
+            np.testing.assert_array_equal(a[k], b[k], err_msg=f"point {r['index']}: {k}")
     assert not list(tmp_path.rglob(f"{kind}{trial}*/.tmp-*"))
     return {"killed": alive, "rows_kept": len(kept), "of": len(ref.rows)}
 
