@@ -171,7 +171,11 @@ def test_resume_after_kill(reference, tmp_path):
         while time.monotonic() < deadline and proc.poll() is None:
             if (tmp_path / "killed.npz").exists():
                 rows = SweepResult.load(out).rows
-                if rows:
+                # The .csv is written after the .npz (each fsynced): kill once both hold the
+                # row, in the child's pause, not while the .csv is written (that would leave
+                # its fresh .tmp-*.csv, which only a stale-file sweep removes).
+                csv = tmp_path / "killed.csv"
+                if rows and csv.exists() and table_module.csv_rows(str(csv)) >= len(rows):
                     break
             time.sleep(0.1)
         assert rows, proc.stderr.read().decode()[-2000:] if proc.poll() is not None else "timeout"
