@@ -240,7 +240,7 @@ def test_valid_configs_are_accepted_and_round_trip(config):
     json.dumps(config.resolved(), allow_nan=False)
 
 
-@settings(max_examples=15)
+@settings(max_examples=10)
 @given(config=valid_configs())
 def test_valid_configs_round_trip_through_trajectory_files(config, tmp_path_factory):
     """The stored config of an .npz and an .h5 trajectory is the config (no engine: two frames

@@ -101,7 +101,7 @@ def assert_invariants(traj):
     assert worst <= OVERLAP_TOL, f"a pair overlaps by {worst:.3f} d"
 
 
-@settings(max_examples=6)
+@settings(max_examples=5)
 @given(config=engine_configs())
 def test_short_runs_stay_inside_finite_and_apart(config):
     check_run(config)

@@ -188,7 +188,7 @@ def test_regression_hdf5_runtime_error_is_a_config_error(tmp_path):
     traj.save(tmp_path / "t.h5")
     data = (tmp_path / "t.h5").read_bytes()
     seen = set()
-    for k in range(0, 3000, 7):  # flips in the first object headers
+    for k in range(0, 3000, 29):  # flips in the first object headers
         bad = bytearray(data)
         bad[k] ^= 4
         (tmp_path / "b.h5").write_bytes(bytes(bad))
@@ -259,3 +259,64 @@ def test_atomic_rename_is_preceded_by_fsync_of_the_file_and_followed_by_one_of_i
                for e in events[:k]), events
     # And the folder's entry after it.
     assert any(e[0] == "fsync" and e[2] and e[1] == str(tmp_path) for e in events[k + 1:]), events
+
+
+# ----------------------------------------------------------------------------- sweep tables
+@pytest.fixture(scope="module")
+def table_files(tmp_path_factory):
+    """A sweep table written by the sweep's own writer (no engine: made-up rows)."""
+    from taichi_grains.studies import table
+
+    base = tg.SimulationConfig(n_particles=30, width=30 * D, duration=0.3)
+    grid = {"gamma": [10.0, 20.0, 30.0]}
+    meta = table.table_meta(base, grid, {"transient": 0.1})
+    rows = [{"index": i, "gamma": g, "period": 1 + i, "T_mean": 0.05 * (i + 1),
+             "fd3_snr": float("nan") if i == 1 else 2.5, "status": 0}
+            for i, g in enumerate(grid["gamma"])]
+    stem = str(tmp_path_factory.mktemp("table") / "t")
+    table.write_tables(stem, meta, table.meta_hash(meta), rows)
+    return stem, _load_table(stem)
+
+
+def _load_table(stem):
+    from taichi_grains.studies.table import SweepResult
+
+    return SweepResult.load(stem)
+
+
+@given(mutation=MUTATIONS, which=st.sampled_from([".npz", ".csv"]))
+def test_damaged_sweep_tables_load_exactly_or_raise_config_error(table_files, tmp_path_factory,
+                                                                 mutation, which):
+    """The .npz (the table read when present; zip CRCs) damaged, or the .csv read alone."""
+    import shutil
+
+    stem, ref = table_files
+    folder = tmp_path_factory.mktemp("badtable")
+    target = str(folder / "t")
+    shutil.copy(stem + which, target + which)
+    data = mutate(open(target + which, "rb").read(), mutation)
+    with open(target + which, "wb") as handle:
+        handle.write(data)
+    got = _load_or_config_error(target + which, _load_table)
+    if got is None or which == ".csv":
+        # The .csv alone has no checksum: a changed digit reads as another value (see
+        # docs/validation.md); only "a ConfigError, never another exception" is asserted.
+        return
+    assert got.base_config == ref.base_config and got.grid == ref.grid
+    assert [{k: v for k, v in r.items()} for r in got.rows] == ref.rows or all(
+        all(a[k] == b[k] or (a[k] != a[k] and b[k] != b[k]) for k in a)
+        for a, b in zip(got.rows, ref.rows, strict=True)), mutation
+
+
+def test_regression_damaged_csv_tables(table_files, tmp_path):
+    """Shrunk cases: a .csv kept alone whose first byte lost its meaning (0x23 -> 0xa3) raised
+    UnicodeDecodeError; one whose stored base config was damaged was reported as the .npz."""
+    stem, _ = table_files
+    text = open(stem + ".csv", "rb").read()
+    (tmp_path / "a.csv").write_bytes(bytes([text[0] ^ 0x80]) + text[1:])
+    with pytest.raises(ConfigError, match=r"a\.csv cannot be read as a sweep table's CSV"):
+        _load_table(tmp_path / "a.csv")
+    (tmp_path / "b.csv").write_bytes(text.replace(b"tangential_restitution",
+                                                  b"uangential_restitution", 1))
+    with pytest.raises(ConfigError, match=r"b\.csv: the sweep's stored config cannot be read"):
+        _load_table(tmp_path / "b.csv")

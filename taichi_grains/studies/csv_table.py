@@ -53,6 +53,19 @@ CSV_FIX = ("restore the file (e.g. git checkout, or rewrite it from its .npz wit
             " SweepResult.load and sweep._write_tables) or rerun the sweep into a new out path")
 
 def read_csv_table(path: str) -> tuple[dict, list]:
+    """``parse_csv_table``; a file that is not text (a damaged one: bytes that are not UTF-8,
+    NUL bytes) is a ``ConfigError`` naming it too."""
+    try:
+        return parse_csv_table(path)
+    except ConfigError:
+        raise
+    except (UnicodeDecodeError, csv.Error, OSError) as err:
+        raise ConfigError(f"{path} cannot be read as a sweep table's CSV ({type(err).__name__}:"
+                          f" {err}); the file is damaged; expected {EXPECTED_TABLE} or its"
+                          " .csv.") from None
+
+
+def parse_csv_table(path: str) -> tuple[dict, list]:
     """``(meta, rows)`` from a table's ``.csv`` alone (its ``#`` header holds the base config,
     grid, options, engine revision and column types), for a table kept without its ``.npz``.
     Cells are read by the column types of the ``# types:`` line, so the rows equal the

@@ -116,10 +116,12 @@ class SweepResult:
             base = SimulationConfig.from_dict(meta["base_config"])
             options = meta["options"]
         except (KeyError, TypeError, ValueError) as err:
+            # Name the file read: the .npz, or the .csv where it is kept alone.
+            source = stem + (".npz" if os.path.exists(stem + ".npz") else ".csv")
             if isinstance(err, ConfigError):
-                raise ConfigError(f"{stem}.npz: the sweep's stored config cannot be read by"
+                raise ConfigError(f"{source}: the sweep's stored config cannot be read by"
                                   f" this version of taichi_grains: {err}") from None
-            raise ConfigError(f"{stem}.npz: the sweep table's meta_json is incomplete"
+            raise ConfigError(f"{source}: the sweep table's meta_json is incomplete"
                               f" ({type(err).__name__}: {err}); expected a table written by"
                               " tg.sweep.") from None
         return cls(stem, base, grid, options, rows)
