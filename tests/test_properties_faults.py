@@ -285,3 +285,79 @@ def test_kill_9_of_a_sweep_at_random_points(tmp_path, kind):
     print(f"{kind} kills:", results)
     assert sum(r["killed"] for r in results) >= 6
     assert any(0 < r["rows_kept"] < r["of"] for r in results)
+
+
+# ----------------------------------------------------------------------------- restart states
+def _damages():
+    from hypothesis import strategies as st
+
+    keys = st.sampled_from(["step", "x0", "z0", "x_order", "pair_p", "pair_q", "mean_shift",
+                            "mean_v", "built"])
+    how = st.sampled_from(["delete", "none", "text", "nan", "shorter", "longer", "out_of_range",
+                           "negative", "duplicate", "float", "bool"])
+    return st.tuples(keys, how)
+
+
+def damage(cp: dict, key: str, how: str):
+    """A copy of ``cp`` with ``key`` damaged ``how``; None where that damage would leave it a
+    valid checkpoint (or does not apply)."""
+    cp = {k: (list(v) if isinstance(v, list) else v) for k, v in cp.items()}
+    value = cp[key]
+    if how == "delete":
+        if key == "built":
+            return None  # optional
+        del cp[key]
+    elif how in ("none", "text"):
+        cp[key] = None if how == "none" else "x"
+    elif not isinstance(value, list):  # step (an int) or built (a bool)
+        new = {"nan": math.nan, "negative": -1, "float": 1.5, "longer": [1, 2],
+               "bool": True}.get(how)
+        if new is None or (key == "built" and how == "bool"):
+            return None
+        cp[key] = new
+    elif not value or how == "bool":
+        return None
+    elif how == "shorter":  # a wrong length (pair_p and pair_q: lengths that differ)
+        cp[key] = value[:-1]
+    elif how == "longer":
+        cp[key] = value + value[:1]
+    elif how == "nan":
+        cp[key] = [math.nan, *value[1:]]
+    elif how == "float":
+        if key in ("x0", "z0", "mean_shift", "mean_v"):
+            return None  # 0.5 is a valid value there
+        cp[key] = [0.5, *value[1:]]
+    elif key not in ("x_order", "pair_p", "pair_q"):
+        return None
+    elif how == "duplicate":
+        if key == "x_order":
+            cp[key] = [value[-1], *value[1:]]  # one particle twice, one missing
+        else:
+            cp["pair_p"][0] = cp["pair_q"][0]  # a particle paired with itself
+    else:  # out of range, negative
+        cp[key] = [len(cp["x_order"]) if how == "out_of_range" else -1, *value[1:]]
+    return cp
+
+
+def test_damaged_restart_states_are_refused_before_the_engine(reference):
+    """A restart state (the checkpoint of a saved run) damaged in each key and way: refused
+    with a ConfigError naming the checkpoint, never a crash or a silently different run."""
+    from hypothesis import given, settings
+
+    from taichi_grains.simulation.placement import start_step
+
+    start = tg.InitialState.from_trajectory(reference)
+    config = fault_config()
+    assert start.checkpoint and start_step(config, start) > 0  # the real one passes
+
+    @settings(max_examples=60)
+    @given(damage_=_damages())
+    def search(damage_):
+        cp = damage(start.checkpoint, *damage_)
+        if cp is None:
+            return
+        state = tg.InitialState(start.position, start.velocity, time=start.time, checkpoint=cp)
+        with pytest.raises(ConfigError, match="InitialState.checkpoint"):
+            tg.simulate(config.replace(duration=0.01), initial_state=state)
+
+    search()

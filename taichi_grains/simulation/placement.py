@@ -164,12 +164,63 @@ def start_step(config: SimulationConfig, given: InitialState | None = None) -> i
                           " steps). Continue with the same dt and frame rate as the run it"
                           " comes from.")
     cp = given.checkpoint
+    if cp is not None:
+        check_checkpoint(config, cp)
     if cp is not None and int(cp["step"]) != k:
         raise ConfigError(f"InitialState.checkpoint is at step {cp['step']} but time"
                           f" {t:.9g} s is step {k} at dt = {config.time_step:.9g} s: the"
                           " checkpoint belongs to a run with another time step. Continue"
                           " with that run's config.")
     return k
+
+
+CHECKPOINT_FIELDS = ("step", "x0", "z0", "x_order", "pair_p", "pair_q", "mean_shift", "mean_v")
+
+
+def check_checkpoint(config: SimulationConfig, cp) -> None:
+    """``ConfigError`` unless ``cp`` is engine bookkeeping a run of ``config`` could have written
+    (``Trajectory.metadata["checkpoint"]``): the engine reads it without checks, so a damaged
+    one (a hand-edited or broken file) would index out of its fields or continue silently
+    wrong."""
+    n = config.n_particles
+
+    def bad(what: str):
+        raise ConfigError(f"InitialState.checkpoint {what}: it is not the engine bookkeeping of a"
+                          f" run of this config ({n} particles; a damaged file, or another"
+                          " run's). Continue from the run's own file with"
+                          " InitialState.from_trajectory, or drop the checkpoint (the"
+                          " continuation is then not bit for bit).")
+
+    if not isinstance(cp, dict):
+        bad(f"is a {type(cp).__name__}, not a dict")
+    missing = [k for k in CHECKPOINT_FIELDS if k not in cp]
+    if missing:
+        bad(f"lacks {missing}")
+    step = cp["step"]
+    if not isinstance(step, (int, np.integer)) or isinstance(step, bool) or step < 0:
+        bad(f"has step = {step!r} (an integer >= 0)")
+    if not isinstance(cp.get("built", True), bool):
+        bad(f"has built = {cp['built']!r} (True or False)")
+    try:
+        floats = {k: np.asarray(cp[k], dtype=np.float64) for k in ("x0", "z0", "mean_shift",
+                                                                  "mean_v")}
+        ints = {k: np.asarray(cp[k]) for k in ("x_order", "pair_p", "pair_q")}
+    except (TypeError, ValueError) as err:
+        bad(f"holds a value that is not a number ({err})")
+    for k, shape in (("x0", (n,)), ("z0", (n,)), ("mean_shift", (2,)), ("mean_v", (2,))):
+        if floats[k].shape != shape or not np.all(np.isfinite(floats[k])):
+            bad(f"has {k} of shape {floats[k].shape} (finite numbers of shape {shape})")
+    for k, value in ints.items():
+        if value.ndim != 1 or (value.size and value.dtype.kind not in "iu"):
+            bad(f"has {k} that is not a list of integers")
+    if ints["x_order"].shape != (n,) or not np.array_equal(np.sort(ints["x_order"]),
+                                                           np.arange(n)):
+        bad("has an x_order that is not an order of the particles 0..N-1")
+    p, q = ints["pair_p"], ints["pair_q"]
+    if p.shape != q.shape or p.size > 8 * n or (p.size and (
+            min(p.min(), q.min()) < 0 or max(p.max(), q.max()) >= n or np.any(p == q))):
+        bad(f"has a pair list ({p.size} and {q.size} entries) that is not pairs of particles"
+            f" 0..{n - 1}, at most 8 per particle")
 
 
 def initial_state(config: SimulationConfig, given: InitialState | None = None):
