@@ -43,21 +43,6 @@ def synthetic(n_frames=30, n=5, rough=True, seed=0):
         final_angular_velocity=rng.normal(size=n))
 
 
-ARRAYS = ("time", "position", "velocity", "container_z", "angular_velocity", "final_position",
-          "final_velocity", "final_angular_velocity")
-
-
-def same(a, b) -> bool:
-    if a.config != b.config or a.metadata != b.metadata:
-        return False
-    for name in ARRAYS:
-        x, y = getattr(a, name), getattr(b, name)
-        if (x is None) != (y is None) or (x is not None and not (
-                np.shape(x) == np.shape(y) and np.array_equal(x, y))):
-            return False
-    return True
-
-
 @pytest.fixture(scope="module")
 def originals(tmp_path_factory):
     folder = tmp_path_factory.mktemp("originals")
