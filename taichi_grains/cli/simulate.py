@@ -66,6 +66,9 @@ def run(args) -> int:
     fmt = _output_format(args.out)
     if args.compression is not None and fmt != "hdf5":
         raise ConfigError(f"--compression applies to .h5 outputs, not {args.out!r}.")
+    from ..io.atomic import check_writable
+
+    check_writable(args.out, "--out")  # before the engine starts, not after its first chunk
     if fmt == "hdf5":
         from ..io.hdf5 import check_free
 
@@ -129,7 +132,10 @@ def _simulate_h5(config, out, args, start) -> int:
         print(f"interrupted: {_kept(out, before)}", file=sys.stderr)
         return EXIT_INTERRUPTED
     except OSError as err:
-        print(f"error: writing {out} failed ({err}); {_kept(out, before)}", file=sys.stderr)
+        if getattr(err, "n_frames", None) is not None:  # simulate_to_file said what it kept
+            print(f"error: writing {out} failed: {err}", file=sys.stderr)
+        else:
+            print(f"error: writing {out} failed ({err}); {_kept(out, before)}", file=sys.stderr)
         return EXIT_FAILED
     _report(config.n_frames, config, out, start)
     return EXIT_OK

@@ -2,7 +2,8 @@
 
 A writer writes a temporary file next to the target and renames it onto the target when it has
 finished (``os.replace`` is atomic on one file system), so a reader, a crash or a kill never
-leaves a half-written file under the final name.
+leaves a half-written file under the final name. The file is fsynced before the rename and
+its folder after it, so a power cut cannot leave a renamed but empty file either.
 """
 
 from __future__ import annotations
@@ -11,7 +12,9 @@ import contextlib
 import os
 import tempfile
 
-__all__ = ["atomic_path", "atomic_write"]
+from ..errors import ConfigError
+
+__all__ = ["atomic_path", "atomic_write", "check_writable", "fsync_file", "fsync_folder"]
 
 
 @contextlib.contextmanager
@@ -42,11 +45,61 @@ def atomic_path(path: str | os.PathLike, suffix: str | None = None):
         umask = os.umask(0)
         os.umask(umask)
         os.chmod(tmp, 0o666 & ~umask)
+        # Durable: the data on disk before the rename, and the rename on disk after it, so
+        # that a power cut leaves the old file or the whole new one, never a renamed empty one.
+        fsync_file(tmp)
         os.replace(tmp, path)
+        fsync_folder(directory)
     except BaseException:
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
+
+
+def check_writable(path: str | os.PathLike, what: str = "the output") -> None:
+    """``ConfigError`` now, before any work, if a file cannot be written at ``path``: its folder
+    cannot be made or written (tried with a real file: permission bits do not tell for root or
+    a read-only mount), or ``path`` is a folder. Makes the folder, as the writers do."""
+    path = os.fspath(path)
+    directory = os.path.dirname(os.path.abspath(path))
+    problem = None
+    if os.path.isdir(path):
+        problem = "it is a folder"
+    else:
+        try:
+            os.makedirs(directory, exist_ok=True)
+            fd, probe = tempfile.mkstemp(dir=directory, prefix=".tmp-probe-")
+            os.close(fd)
+            os.unlink(probe)
+        except OSError as err:
+            problem = f"its folder {directory} cannot be written ({err.strerror or err})"
+    if problem:
+        raise ConfigError(f"{what} {path!r} cannot be written: {problem}. Choose a path in a"
+                          " folder you can write to.")
+
+
+def fsync_file(path: str) -> None:
+    """Flush the file's data and size to the disk (``os.fsync``)."""
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def fsync_folder(directory: str) -> None:
+    """Flush a folder's entries (a rename or a new file in it) to the disk; a no-op where
+    folders cannot be opened (not POSIX) or the file system refuses the fsync."""
+    try:
+        fd = os.open(directory, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:  # e.g. some network file systems: the rename itself has happened
+        pass
+    finally:
+        os.close(fd)
 
 
 def atomic_write(path: str | os.PathLike, write) -> None:

@@ -12,13 +12,14 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
+from ..capacity import PLACEMENT_GAP, RANDOM_PLACEMENT_LIMIT, capacity_error, lattice_rows
 from ..config import SimulationConfig
 from ..errors import ConfigError
 
-# Random sequential addition jams near an area fraction of 0.547 in 2D; stay clear of it.
-RANDOM_PLACEMENT_LIMIT = 0.45
-# Initial gaps, so that no pair or wall starts in contact (in diameters).
-PLACEMENT_GAP = 1e-3
+# The capacity rule (also checked by SimulationConfig at construction) lives in capacity.py.
+__all__ = ["PLACEMENT_GAP", "RANDOM_PLACEMENT_LIMIT", "InitialState", "initial_spin",
+           "initial_state", "lattice_positions", "random_positions", "start_step",
+           "validate_initial_state"]
 
 
 @dataclass(frozen=True)
@@ -73,13 +74,9 @@ class InitialState:
 def random_positions(config: SimulationConfig) -> np.ndarray:
     """Non-overlapping random sequential placement from ``config.seed`` -> (N, 2) [m]."""
     c = config
-    if c.area_fraction > RANDOM_PLACEMENT_LIMIT:
-        raise ConfigError(
-            f"SimulationConfig.n_particles = {c.n_particles} is invalid for placement='random':"
-            f" it fills an area fraction {c.area_fraction:.3f} of the {c.width:g} m x"
-            f" {c.height:g} m container, and random placement jams near 0.55 (limit"
-            f" {RANDOM_PLACEMENT_LIMIT}). Use placement='lattice', fewer particles, or a larger"
-            " container.")
+    message = capacity_error(c.n_particles, c.diameter, c.width, c.height, "random")
+    if message:
+        raise ConfigError(message)
     rng = np.random.default_rng(c.seed)
     d = c.diameter * (1.0 + PLACEMENT_GAP)
     r = 0.5 * c.diameter
@@ -138,20 +135,10 @@ def lattice_positions(config: SimulationConfig) -> np.ndarray:
     c = config
     d = c.diameter
     gap = PLACEMENT_GAP * d
-    per_row = int(c.width // (d + gap))
-    spacing = c.width / per_row
-    # Rows offset by half a spacing; the close-packed row distance keeps neighbours >= d + gap
-    # apart whatever the jitter (at most half the spare room per row).
-    row_h = (d + gap) * math.sqrt(3.0) / 2.0
-    z0 = 0.5 * d + gap
-    n_rows_fit = int((c.height - 0.5 * d - gap - z0) // row_h) + 1 if c.height > d + 2 * gap else 0
-    n_rows = math.ceil(c.n_particles / per_row)
-    if n_rows > n_rows_fit:
-        raise ConfigError(
-            f"SimulationConfig.n_particles = {c.n_particles} is invalid: at most"
-            f" {per_row * n_rows_fit} particles fit in triangular rows of {per_row} in the"
-            f" {c.width:g} m x {c.height:g} m container. Use fewer particles or a larger"
-            " container.")
+    message = capacity_error(c.n_particles, d, c.width, c.height, "lattice")
+    if message:
+        raise ConfigError(message)
+    per_row, _, spacing, row_h, z0 = lattice_rows(d, c.width, c.height)
     rng = np.random.default_rng(c.seed)
     k = np.arange(c.n_particles)
     row, col = k // per_row, k % per_row
@@ -177,12 +164,63 @@ def start_step(config: SimulationConfig, given: InitialState | None = None) -> i
                           " steps). Continue with the same dt and frame rate as the run it"
                           " comes from.")
     cp = given.checkpoint
+    if cp is not None:
+        check_checkpoint(config, cp)
     if cp is not None and int(cp["step"]) != k:
         raise ConfigError(f"InitialState.checkpoint is at step {cp['step']} but time"
                           f" {t:.9g} s is step {k} at dt = {config.time_step:.9g} s: the"
                           " checkpoint belongs to a run with another time step. Continue"
                           " with that run's config.")
     return k
+
+
+CHECKPOINT_FIELDS = ("step", "x0", "z0", "x_order", "pair_p", "pair_q", "mean_shift", "mean_v")
+
+
+def check_checkpoint(config: SimulationConfig, cp) -> None:
+    """``ConfigError`` unless ``cp`` is engine bookkeeping a run of ``config`` could have written
+    (``Trajectory.metadata["checkpoint"]``): the engine reads it without checks, so a damaged
+    one (a hand-edited or broken file) would index out of its fields or continue silently
+    wrong."""
+    n = config.n_particles
+
+    def bad(what: str):
+        raise ConfigError(f"InitialState.checkpoint {what}: it is not the engine bookkeeping of a"
+                          f" run of this config ({n} particles; a damaged file, or another"
+                          " run's). Continue from the run's own file with"
+                          " InitialState.from_trajectory, or drop the checkpoint (the"
+                          " continuation is then not bit for bit).")
+
+    if not isinstance(cp, dict):
+        bad(f"is a {type(cp).__name__}, not a dict")
+    missing = [k for k in CHECKPOINT_FIELDS if k not in cp]
+    if missing:
+        bad(f"lacks {missing}")
+    step = cp["step"]
+    if not isinstance(step, (int, np.integer)) or isinstance(step, bool) or step < 0:
+        bad(f"has step = {step!r} (an integer >= 0)")
+    if not isinstance(cp.get("built", True), bool):
+        bad(f"has built = {cp['built']!r} (True or False)")
+    try:
+        floats = {k: np.asarray(cp[k], dtype=np.float64) for k in ("x0", "z0", "mean_shift",
+                                                                  "mean_v")}
+        ints = {k: np.asarray(cp[k]) for k in ("x_order", "pair_p", "pair_q")}
+    except (TypeError, ValueError) as err:
+        bad(f"holds a value that is not a number ({err})")
+    for k, shape in (("x0", (n,)), ("z0", (n,)), ("mean_shift", (2,)), ("mean_v", (2,))):
+        if floats[k].shape != shape or not np.all(np.isfinite(floats[k])):
+            bad(f"has {k} of shape {floats[k].shape} (finite numbers of shape {shape})")
+    for k, value in ints.items():
+        if value.ndim != 1 or (value.size and value.dtype.kind not in "iu"):
+            bad(f"has {k} that is not a list of integers")
+    if ints["x_order"].shape != (n,) or not np.array_equal(np.sort(ints["x_order"]),
+                                                           np.arange(n)):
+        bad("has an x_order that is not an order of the particles 0..N-1")
+    p, q = ints["pair_p"], ints["pair_q"]
+    if p.shape != q.shape or p.size > 8 * n or (p.size and (
+            min(p.min(), q.min()) < 0 or max(p.max(), q.max()) >= n or np.any(p == q))):
+        bad(f"has a pair list ({p.size} and {q.size} entries) that is not pairs of particles"
+            f" 0..{n - 1}, at most 8 per particle")
 
 
 def initial_state(config: SimulationConfig, given: InitialState | None = None):
