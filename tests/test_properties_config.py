@@ -191,11 +191,18 @@ def _vmax(gamma, frequency, height, gravity=G):
                0.1)
 
 
+def physical(lo, hi):
+    """Floats in [lo, hi] without subnormals: once Taichi has run in a process, the CPU flushes
+    subnormal operands to zero (a gamma of 2e-313 read back as 0.0 after an engine test ran in
+    the same worker), and no physical parameter is below 1e-308 in SI units."""
+    return st.floats(lo, hi, allow_subnormal=False)
+
+
 @st.composite
 def valid_configs(draw):
-    d = draw(st.floats(1e-5, 1e-2))
-    a = draw(st.floats(3.0, 400.0))
-    b = draw(st.floats(1.8, 60.0))
+    d = draw(physical(1e-5, 1e-2))
+    a = draw(physical(3.0, 400.0))
+    b = draw(physical(1.8, 60.0))
     width, height = a * d, b * d
     placement = draw(st.sampled_from(["random", "lattice"]))
     # Well below both capacities: 0.40 area fraction (random addition jams near 0.547).
@@ -205,25 +212,25 @@ def valid_configs(draw):
         assume(rows >= 1)
         n_max = min(n_max, int(a / 1.0011) * rows)
     assume(n_max >= 1)
-    frequency = draw(st.floats(1.0, 500.0))
-    gamma = draw(st.floats(0.0, 50.0))
+    frequency = draw(physical(1.0, 500.0))
+    gamma = draw(physical(0.0, 50.0))
     law = draw(st.one_of(
-        st.builds(tg.DryRestitution, st.floats(0.0, 1.0)),
-        st.builds(tg.WetRestitution, st.floats(0.0, 200.0), st.floats(0.0, 1.0),
-                  st.floats(1e-5, 1.0), st.sampled_from(["paper", "two_body"])),
-        st.builds(tg.ConstantRestitution, st.floats(0.0, 1.0))))
-    friction = draw(st.none() | st.builds(tg.CoulombFriction, st.floats(0, 2),
-                                          st.floats(-1, 1)))
-    dt = draw(st.none() | st.floats(0.001, 0.09).map(
+        st.builds(tg.DryRestitution, physical(0.0, 1.0)),
+        st.builds(tg.WetRestitution, physical(0.0, 200.0), physical(0.0, 1.0),
+                  physical(1e-5, 1.0), st.sampled_from(["paper", "two_body"])),
+        st.builds(tg.ConstantRestitution, physical(0.0, 1.0))))
+    friction = draw(st.none() | st.builds(tg.CoulombFriction, physical(0, 2),
+                                          physical(-1, 1)))
+    dt = draw(st.none() | physical(0.001, 0.09).map(
         lambda s: s * d / _vmax(gamma, frequency, height)))
     return tg.SimulationConfig(
         n_particles=draw(st.integers(1, n_max)), diameter=d, width=width, height=height,
-        density=draw(st.floats(1.0, 2e4)), frequency=frequency, gamma=gamma,
+        density=draw(physical(1.0, 2e4)), frequency=frequency, gamma=gamma,
         restitution=law, wall_restitution=draw(st.none() | st.just(tg.ConstantRestitution(0.5))),
-        friction=friction, inertia_factor=draw(st.floats(0.01, 1.0)),
-        tangential_restitution=1.0 if friction else draw(st.floats(0.0, 1.0)),
-        rest_velocity=draw(st.none() | st.floats(0.0, 1.0)),
-        duration=draw(st.floats(1e-3, 10.0)), frames_per_cycle=draw(st.integers(1, 200)),
+        friction=friction, inertia_factor=draw(physical(0.01, 1.0)),
+        tangential_restitution=1.0 if friction else draw(physical(0.0, 1.0)),
+        rest_velocity=draw(st.none() | physical(0.0, 1.0)),
+        duration=draw(physical(1e-3, 10.0)), frames_per_cycle=draw(st.integers(1, 200)),
         dt=dt, n_sweeps=draw(st.integers(1, 20)),
         overlap_correction=draw(st.sampled_from(["backoff", "push"])),
         precision=draw(st.sampled_from(["f64", "f32"])), placement=placement,

@@ -291,8 +291,9 @@ def test_kill_9_of_a_sweep_at_random_points(tmp_path, kind):
 def _damages():
     from hypothesis import strategies as st
 
-    keys = st.sampled_from(["step", "x0", "z0", "x_order", "pair_p", "pair_q", "mean_shift",
-                            "mean_v", "built"])
+    keys = st.sampled_from(["step", "flight_x", "flight_z", "flight_vz", "jump", "x_order",
+                            "pair_p", "pair_q", "origin_step", "frame_v", "speed2", "travel",
+                            "jump_max", "built"])
     how = st.sampled_from(["delete", "none", "text", "nan", "shorter", "longer", "out_of_range",
                            "negative", "duplicate", "float", "bool"])
     return st.tuples(keys, how)
@@ -309,11 +310,13 @@ def damage(cp: dict, key: str, how: str):
         del cp[key]
     elif how in ("none", "text"):
         cp[key] = None if how == "none" else "x"
-    elif not isinstance(value, list):  # step (an int) or built (a bool)
+    elif not isinstance(value, list):  # step, origin_step (ints), built (a bool), scalars
         new = {"nan": math.nan, "negative": -1, "float": 1.5, "longer": [1, 2],
                "bool": True}.get(how)
         if new is None or (key == "built" and how == "bool"):
             return None
+        if key in ("speed2", "travel", "jump_max") and how in ("float", "bool"):
+            return None  # a valid number there
         cp[key] = new
     elif not value or how == "bool":
         return None
@@ -324,7 +327,7 @@ def damage(cp: dict, key: str, how: str):
     elif how == "nan":
         cp[key] = [math.nan, *value[1:]]
     elif how == "float":
-        if key in ("x0", "z0", "mean_shift", "mean_v"):
+        if key in ("flight_x", "flight_z", "flight_vz", "jump", "frame_v"):
             return None  # 0.5 is a valid value there
         cp[key] = [0.5, *value[1:]]
     elif key not in ("x_order", "pair_p", "pair_q"):

@@ -61,3 +61,11 @@ def test_continuation_time_must_be_a_whole_number_of_steps():
     with pytest.raises(ConfigError, match=r"checkpoint is at step .* another time step|whole"
                                           r" number of time steps"):
         tg.simulate(other, initial_state=moved)
+
+
+def test_the_checkpoint_check_knows_every_key_the_engine_writes():
+    """placement.check_checkpoint (no Taichi) lists the keys of engine/state.py's checkpoint."""
+    from taichi_grains.engine.state import CHECKPOINT_KEYS
+    from taichi_grains.simulation.placement import CHECKPOINT_FIELDS
+
+    assert set(CHECKPOINT_FIELDS) == set(CHECKPOINT_KEYS)

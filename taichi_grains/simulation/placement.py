@@ -174,7 +174,13 @@ def start_step(config: SimulationConfig, given: InitialState | None = None) -> i
     return k
 
 
-CHECKPOINT_FIELDS = ("step", "x0", "z0", "x_order", "pair_p", "pair_q", "mean_shift", "mean_v")
+# The engine's checkpoint (engine/state.py, CHECKPOINT_KEYS): per particle the flights'
+# intercepts [m, m, m/s] and corrections [m] (floats) and the x order; the pair list; per system
+# the flights' origin step, the frame velocity [m/s] and the rebuild bound's scalars.
+CHECKPOINT_PARTICLE_FLOATS = ("flight_x", "flight_z", "flight_vz", "jump")
+CHECKPOINT_SCALARS = ("speed2", "travel", "jump_max")
+CHECKPOINT_FIELDS = ("step", *CHECKPOINT_PARTICLE_FLOATS, "x_order", "pair_p", "pair_q",
+                     "origin_step", "frame_v", *CHECKPOINT_SCALARS)
 
 
 def check_checkpoint(config: SimulationConfig, cp) -> None:
@@ -201,15 +207,24 @@ def check_checkpoint(config: SimulationConfig, cp) -> None:
         bad(f"has step = {step!r} (an integer >= 0)")
     if not isinstance(cp.get("built", True), bool):
         bad(f"has built = {cp['built']!r} (True or False)")
+    origin = cp["origin_step"]
+    if (not isinstance(origin, (int, np.integer)) or isinstance(origin, bool) or origin < 0
+            or origin > step):
+        bad(f"has origin_step = {origin!r} (an integer from 0 to step = {step})")
     try:
-        floats = {k: np.asarray(cp[k], dtype=np.float64) for k in ("x0", "z0", "mean_shift",
-                                                                  "mean_v")}
+        floats = {k: np.asarray(cp[k], dtype=np.float64)
+                  for k in (*CHECKPOINT_PARTICLE_FLOATS, "frame_v", *CHECKPOINT_SCALARS)}
         ints = {k: np.asarray(cp[k]) for k in ("x_order", "pair_p", "pair_q")}
     except (TypeError, ValueError) as err:
         bad(f"holds a value that is not a number ({err})")
-    for k, shape in (("x0", (n,)), ("z0", (n,)), ("mean_shift", (2,)), ("mean_v", (2,))):
+    shapes = {**{k: (n,) for k in CHECKPOINT_PARTICLE_FLOATS}, "frame_v": (2,),
+              **{k: () for k in CHECKPOINT_SCALARS}}
+    for k, shape in shapes.items():
         if floats[k].shape != shape or not np.all(np.isfinite(floats[k])):
             bad(f"has {k} of shape {floats[k].shape} (finite numbers of shape {shape})")
+    for k in ("jump", *CHECKPOINT_SCALARS):
+        if np.any(floats[k] < 0):
+            bad(f"has a negative {k} (lengths and squared speeds are >= 0)")
     for k, value in ints.items():
         if value.ndim != 1 or (value.size and value.dtype.kind not in "iu"):
             bad(f"has {k} that is not a list of integers")
