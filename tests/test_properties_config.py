@@ -30,9 +30,10 @@ G = 9.81
 BASE = dict(n_particles=10, width=20 * D, height=10 * D, duration=0.01, frames_per_cycle=10)
 FIELDS = [f.name for f in dataclasses.fields(tg.SimulationConfig)]
 
-# Any Python or NumPy value a caller might pass by mistake (or on purpose).
+# Any Python or NumPy value a caller might pass by mistake (or on purpose); no subnormal floats,
+# which a process flushes to zero once Taichi has run in it (see ``physical`` below).
 ANYTHING = st.one_of(
-    st.floats(allow_nan=True, allow_infinity=True),
+    st.floats(allow_nan=True, allow_infinity=True, allow_subnormal=False),
     st.integers(min_value=-(10**30), max_value=10**30),
     st.booleans(), st.none(), st.text(max_size=4),
     st.sampled_from([np.float64("nan"), np.float32(np.inf), np.int64(-3), np.int32(7),
@@ -378,7 +379,9 @@ REGRESSIONS = [
      "gamma"),  # accepted with an infinite peak velocity, then ZeroDivisionError in time_step
     (lambda: tg.SimulationConfig(**{**BASE, "duration": 1e-300, "frequency": 1e300,
                                     "frames_per_cycle": 10**9}), "frequency"),  # OverflowError
-    (lambda: tg.SimulationConfig(**{**BASE, "frequency": 1e308, "duration": 1e-308,
+    # (duration 1e-300, not the 1e-308 of the search: a subnormal reads as 0 once Taichi has
+    # run in the process, docs/performance.md trap 11)
+    (lambda: tg.SimulationConfig(**{**BASE, "frequency": 1e308, "duration": 1e-300,
                                     "frames_per_cycle": 10}), "frequency"),  # ZeroDivisionError
     (lambda: tg.SimulationConfig(**{**BASE, "frames_per_cycle": 10**400}),
      "frames_per_cycle"),  # OverflowError

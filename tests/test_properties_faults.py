@@ -12,6 +12,7 @@ engine.
 from __future__ import annotations
 
 import errno
+import json
 import math
 import os
 import random
@@ -364,3 +365,52 @@ def test_damaged_restart_states_are_refused_before_the_engine(reference):
             tg.simulate(config.replace(duration=0.01), initial_state=state)
 
     search()
+
+
+# ----------------------------------------------------------------------------- the whole paper
+PAPER_PARTS = ("--quick", "--only", "fig3", "fig6")
+
+
+def run_paper(out, *, wait=True):
+    cmd = [sys.executable, str(ROOT / "scenes" / "paper.py"), *PAPER_PARTS, "--out-dir", str(out)]
+    env = {**os.environ, "MPLBACKEND": "Agg"}
+    if wait:
+        return subprocess.run(cmd, env=env, check=True, capture_output=True, text=True,
+                              timeout=1200)
+    return subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+
+
+def paper_tables(out) -> dict:
+    from taichi_grains.sweep import SweepResult
+
+    return {p.stem: SweepResult.load(p.with_suffix("")) for p in sorted(Path(out).glob("*.csv"))}
+
+
+@pytest.mark.validation
+def test_kill_9_of_the_whole_paper_at_random_points(tmp_path):
+    """``scenes/paper.py`` (its quick Fig. 3 sweep and Fig. 6) killed at random times and run
+    again: every sweep table ends bit for bit that of an uninterrupted run, and the rerun
+    skips what was finished before the kill."""
+    ref_dir = tmp_path / "ref"
+    run_paper(ref_dir)
+    ref = paper_tables(ref_dir)
+    assert ref
+    rng = random.Random(11)
+    killed = 0
+    for trial in range(4):
+        out = tmp_path / f"trial{trial}"
+        killed += kill_when(run_paper(out, wait=False), lambda: True, rng.uniform(3.0, 40.0))
+        again = run_paper(out)
+        tables = paper_tables(out)
+        assert tables.keys() == ref.keys()
+        for name, table in tables.items():
+            assert table.complete
+            assert same_rows(physics(table.rows), physics(ref[name].rows)), (trial, name)
+            for r in ref[name].rows:
+                a, b = table.series(r["index"]), ref[name].series(r["index"])
+                for k in b:
+                    np.testing.assert_array_equal(a[k], b[k], err_msg=f"{name} {r['index']}")
+        progress = json.loads(next(Path(out).glob("paper_progress*.json")).read_text())
+        assert progress, again.stdout[-2000:]
+        assert not list(Path(out).rglob(".tmp-*"))
+    assert killed >= 2
