@@ -78,3 +78,18 @@ def test_run_metadata_records_the_backend_actually_used():
     assert backend["arch"] == "cpu"  # what was asked for
     assert backend["actual_arch"] in ("x64", "arm64")  # what Taichi started
     assert backend["actual_threads"] >= 1
+
+
+def test_a_stale_offline_cache_lock_is_removed_and_a_fresh_one_kept(tmp_path):
+    """A kill -9 during Taichi's cache write leaves ticache.lock; later processes would then
+    compile everything from scratch (engine/backend.py)."""
+    from taichi_grains.engine.backend import STALE_LOCK_SECONDS, remove_stale_cache_lock
+
+    lock = tmp_path / "ticache.lock"
+    assert not remove_stale_cache_lock(str(tmp_path))  # none there
+    lock.write_bytes(b"")
+    now = lock.stat().st_mtime
+    assert not remove_stale_cache_lock(str(tmp_path), now=now + 1.0)  # held right now
+    assert lock.exists()
+    assert remove_stale_cache_lock(str(tmp_path), now=now + STALE_LOCK_SECONDS + 1.0)
+    assert not lock.exists()

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import time
 
 import taichi as ti
 
@@ -18,6 +19,35 @@ def _cache_dir() -> str:
     base = os.environ.get("TAICHI_GRAINS_CACHE",
                           os.path.join(os.path.expanduser("~"), ".cache", "taichi_grains"))
     return os.path.join(base, "ti_offline_cache_v1")
+
+
+# Taichi holds its offline cache's lock file only while it reads or writes the cache's index
+# (well under a second); one older than this was left by a killed process.
+STALE_LOCK_SECONDS = 60.0
+
+
+def remove_stale_cache_lock(cache_dir: str, now: float | None = None) -> bool:
+    """Remove ``cache_dir``/ticache.lock if it is older than ``STALE_LOCK_SECONDS``; returns
+    whether it did.
+
+    A process killed (kill -9, a power cut) while it held the lock leaves the file behind, and
+    every later process then fails to take it: Taichi warns "Lock ... failed", neither reads
+    nor writes the offline cache, and compiles every kernel from scratch (measured 2026-12-19:
+    a lock left at 22:33 by a killed run slowed every start after it, ~20 s per new engine
+    under load; docs/performance.md).
+    """
+    lock = os.path.join(cache_dir, "ticache.lock")
+    try:
+        age = (time.time() if now is None else now) - os.stat(lock).st_mtime
+    except FileNotFoundError:
+        return False
+    if age <= STALE_LOCK_SECONDS:
+        return False
+    try:
+        os.remove(lock)
+    except FileNotFoundError:  # another process removed it first
+        return False
+    return True
 
 
 def init(arch: str = "cpu", threads: int | None = None, offline_cache: bool = True,
@@ -51,6 +81,8 @@ def init(arch: str = "cpu", threads: int | None = None, offline_cache: bool = Tr
         return dict(_current)
     if _current is not None:
         ti.reset()
+    if offline_cache:
+        remove_stale_cache_lock(_cache_dir())
     kwargs = dict(
         arch=_ARCHES[arch],
         default_fp=ti.f64,
