@@ -18,9 +18,9 @@ call:
 Per step, a part costs its time per call times how often it runs: the rebase and the build
 once every (steps / list builds) steps, the checks every ``CHECK_EVERY`` steps and once per
 frame; the rest of a step (``step`` minus the sum) is what impacts and rebuild sorting cost.
-The script then
-times whole runs of ``--duration`` s with ``tg.simulate`` and splits their wall time into the
-kernel launches and the Python side (copying frames out, the progress bar, status reads).
+The script then times whole runs of ``--duration`` s with ``tg.simulate`` and splits their wall
+time into the kernel launches and the Python side (copying frames out, the progress bar,
+status reads).
 
 The parts are timed on a frozen state, so their sum is a model of a step, not a measurement of
 one; the ``step`` row and the whole runs are the measurements. Timings on a shared machine

@@ -101,8 +101,29 @@ def _plain(value):
     return value
 
 
+class SinusoidalDrive:
+    """The container's drive z_c(t) = A sin(omega t) from the attributes ``frequency`` f [Hz],
+    ``gamma`` Gamma [-] and ``gravity`` g [m/s^2] (paper, Methods); shared by
+    ``SimulationConfig`` and the reference ball's ``BallResult``."""
+
+    @property
+    def angular_frequency(self) -> float:
+        """omega = 2 pi f [rad/s]."""
+        return 2.0 * math.pi * self.frequency
+
+    @property
+    def amplitude(self) -> float:
+        """A = Gamma g / omega^2 [m] (paper, Methods)."""
+        return self.gamma * self.gravity / self.angular_frequency**2
+
+    @property
+    def peak_velocity(self) -> float:
+        """v0 = A omega = Gamma g / (2 pi f) [m/s] (paper, section 4)."""
+        return self.amplitude * self.angular_frequency
+
+
 @dataclass(frozen=True)
-class SimulationConfig:
+class SimulationConfig(SinusoidalDrive):
     """One simulation of hard disks in a vibrated, laterally periodic container (SI units).
 
     Parameters
@@ -351,21 +372,6 @@ class SimulationConfig:
     def mass(self) -> float:
         """Mass of one sphere, rho pi d^3 / 6 [kg]."""
         return self.density * math.pi * self.diameter**3 / 6.0
-
-    @property
-    def angular_frequency(self) -> float:
-        """omega = 2 pi f [rad/s]."""
-        return 2.0 * math.pi * self.frequency
-
-    @property
-    def amplitude(self) -> float:
-        """A = Gamma g / omega^2 [m] (paper, Methods)."""
-        return self.gamma * self.gravity / self.angular_frequency**2
-
-    @property
-    def peak_velocity(self) -> float:
-        """v0 = A omega = Gamma g / (2 pi f) [m/s] (paper, section 4)."""
-        return self.amplitude * self.angular_frequency
 
     @property
     def rough(self) -> bool:

@@ -193,8 +193,7 @@ class BatchEngine:
         pos = np.zeros((self.B, self.NM, 2))
         vel = np.zeros((self.B, self.NM, 2))
         self._stepper.present_state(pos, vel)
-        spin = self.state_fields.stored_arrays()[2]
-        return pos, vel, spin
+        return pos, vel, self.state_fields.spin()
 
     def neighbour_pairs(self, b: int) -> np.ndarray:
         """Rebuild the lists now and return system ``b``'s listed pairs, (P, 2) int."""

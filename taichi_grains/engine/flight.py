@@ -105,7 +105,7 @@ class Flight:
         tau = self.elapsed(b, dt)
         for i in range(n):
             x, z = self.position(b, i, tau, g)
-            vz = ti.cast(s.vz[b, i], ti.f64) - g * tau
+            _, vz = self.velocity(b, i, tau, g)
             s.x[b, i] = ti.cast(x, real)
             s.z[b, i] = ti.cast(z, real)
             s.vz[b, i] = ti.cast(vz, real)

@@ -253,15 +253,12 @@ class SystemState:
         self.step_count.from_numpy(step)
         self.n_pairs.from_numpy(n_pairs)
 
-    def stored_arrays(self):
-        """The stored flights: intercept position (B, NM, 2) [m] and velocity (B, NM, 2)
-        [m/s] at each system's origin step (engine/flight.py), and the angular velocity
-        (B, NM) [rad/s] (zeros for a smooth engine), float64."""
-        pos = np.stack([self.x.to_numpy(), self.z.to_numpy()], axis=-1).astype(np.float64)
-        vel = np.stack([self.vx.to_numpy(), self.vz.to_numpy()], axis=-1).astype(np.float64)
-        spin = (self.w.to_numpy().astype(np.float64) if self.rough
-                else np.zeros(pos.shape[:2]))
-        return pos, vel, spin
+    def spin(self) -> np.ndarray:
+        """Angular velocity (B, NM) [rad/s], float64 (zeros for a smooth engine). Positions and
+        velocities are the flights' (``Stepper.present_state`` evaluates them)."""
+        if self.rough:
+            return self.w.to_numpy().astype(np.float64)
+        return np.zeros((self.B, self.NM))
 
     def counter_values(self) -> list[dict]:
         """Per system, every counter by name (``COUNTER_NAMES``)."""

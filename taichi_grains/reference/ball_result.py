@@ -12,11 +12,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .ball_flight import BOTTOM, FLIGHT, LID, TWO_PI, WALL_NAMES
+from ..config import SinusoidalDrive
+from .ball_flight import BOTTOM, FLIGHT, LID, WALL_NAMES
 
 
 @dataclass
-class BallResult:
+class BallResult(SinusoidalDrive):
     """Events and trajectory of :func:`simulate_ball` (SI units, lab frame).
 
     Impact arrays (one entry per wall impact, in time order):
@@ -62,21 +63,6 @@ class BallResult:
     _seg_z0: np.ndarray = field(repr=False)
     _seg_u0: np.ndarray = field(repr=False)
     _free_z: float = field(repr=False)
-
-    @property
-    def angular_frequency(self) -> float:
-        """omega = 2 pi f [rad/s]."""
-        return TWO_PI * self.frequency
-
-    @property
-    def amplitude(self) -> float:
-        """A = Gamma g / omega^2 [m]."""
-        return self.gamma * self.gravity / self.angular_frequency**2
-
-    @property
-    def peak_velocity(self) -> float:
-        """v0 = A omega [m/s]."""
-        return self.amplitude * self.angular_frequency
 
     def dimensionless_state(self, t):
         """(Z, U) at times ``t`` [s]: height of the centre above d/2 in units g/omega^2 and
