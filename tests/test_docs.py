@@ -31,8 +31,12 @@ def public_names(module_name: str) -> list[str]:
 def test_the_site_builds_with_warnings_as_errors(tmp_path):
     pytest.importorskip("sphinx")
     out = tmp_path / "html"
+    # Sphinx's plain "basic" theme here: furo's navigation tree, built again for each of the
+    # ~140 pages, was 40 % of the build (cProfile, 2026-12-20); the pages, the references and
+    # every warning are the same. The published site (docs/conf.py) is furo's.
     proc = subprocess.run([sys.executable, "-m", "sphinx", "-W", "--keep-going", "-q", "-b",
-                           "html", DOCS, str(out)], cwd=ROOT, capture_output=True, text=True,
+                           "html", "-D", "html_theme=basic", DOCS, str(out)], cwd=ROOT,
+                          capture_output=True, text=True,
                           env=dict(os.environ, MPLBACKEND="Agg"), timeout=600)
     assert proc.returncode == 0, f"{proc.stdout[-3000:]}\n{proc.stderr[-5000:]}"
     # The pages a reader looks for, with what they must hold.

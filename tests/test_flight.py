@@ -201,18 +201,20 @@ def test_the_bound_starts_with_every_speed_inside_it(parts):
     assert state.travel.to_numpy()[0] == 0.0
 
 
-BOUND_SCENES = {
-    "dry": tg.SimulationConfig.paper("dry", duration=0.012, placement="lattice"),
-    "wet, push, 2 sweeps": tg.SimulationConfig.paper("wet", gamma=35.0, duration=0.012,
-                                                     overlap_correction="push", n_sweeps=2),
-    "rough wet": tg.SimulationConfig.paper("wet", model="closure", duration=0.012),
+BOUND_SCENES = {  # each with the steps it is checked for: enough for > 20 list builds
+    "dry": (tg.SimulationConfig.paper("dry", duration=0.012, placement="lattice"), 400),
+    "wet, push, 2 sweeps": (tg.SimulationConfig.paper("wet", gamma=35.0, duration=0.012,
+                                                      overlap_correction="push", n_sweeps=2),
+                            400),
+    # The rough wet layer rebuilds rarely (7 builds in its first 400 steps).
+    "rough wet": (tg.SimulationConfig.paper("wet", model="closure", duration=0.012), 1200),
 }
 
 
 @pytest.mark.parametrize("name", list(BOUND_SCENES))
 def test_no_pair_outside_the_list_comes_closer_than_the_bound_allows(name):
     """At every step: each pair closer than (1 + SKIN) d - 2 (travel + J_max) is listed."""
-    c = BOUND_SCENES[name]
+    c, steps = BOUND_SCENES[name]
     # Start from a layer in motion, hit by the bottom.
     start = tg.simulate(c.replace(duration=0.02))
     eng = BatchEngine(1, c.n_particles, diameter=c.diameter, width=c.width, height=c.height,
@@ -221,7 +223,6 @@ def test_no_pair_outside_the_list_comes_closer_than_the_bound_allows(name):
     system = driver._system_parameters(c, start.final_position, start.final_velocity,
                                        start.final_angular_velocity, checkpoint=cp,
                                        start=cp["step"])
-    steps = 1200
     system.update(steps_per_frame=1, frames=steps)
     eng.load([system])
     s = eng.state_fields

@@ -93,3 +93,17 @@ def test_a_stale_offline_cache_lock_is_removed_and_a_fresh_one_kept(tmp_path):
     assert lock.exists()
     assert remove_stale_cache_lock(str(tmp_path), now=now + STALE_LOCK_SECONDS + 1.0)
     assert not lock.exists()
+
+
+def test_the_offline_cache_keeps_every_kernel_the_suite_and_scenes_prepare():
+    """Taichi's default limit (100 MiB, then it deletes a quarter of the kernels) is below what
+    the suite and the scenes prepare (~150 MB), so every run recompiled evicted kernels
+    (docs/performance.md, trap 13): the limit in use is the library's."""
+    from taichi.lang import impl
+
+    from taichi_grains.engine.backend import OFFLINE_CACHE_BYTES
+
+    tg.init()
+    cfg = impl.current_cfg()
+    assert cfg.offline_cache and cfg.offline_cache_max_size_of_files == OFFLINE_CACHE_BYTES
+    assert OFFLINE_CACHE_BYTES >= 4 * 150 * 1024**2 and OFFLINE_CACHE_BYTES < 2**31

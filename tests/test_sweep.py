@@ -222,6 +222,10 @@ def test_single_particle_reference_closed_form():
         assert orbit.flight_times[0] == pytest.approx(flight_T, abs=1e-5)
 
 
+# The two scenes on their fixed grids (no --adaptive): validation, as the same scripts run with
+# --adaptive (what scenes/paper.py runs) in tests/test_scenes.py, and the grid sweep and its
+# figure are tested above and in tests/test_render.py.
+@pytest.mark.validation
 @pytest.mark.parametrize("scene", ["fig3_stability_diagram.py", "fig4_parameter_study.py"])
 def test_scenes_quick(scene, tmp_path):
     run = subprocess.run([sys.executable, str(ROOT / "scenes" / scene), "--quick", "--out",

@@ -7,6 +7,8 @@ import time
 
 import taichi as ti
 
+from . import source_positions
+
 _ARCHES = {"cpu": ti.cpu, "gpu": ti.gpu, "cuda": ti.cuda, "vulkan": ti.vulkan, "metal": ti.metal}
 _current: dict | None = None
 # Incremented by every (re)initialisation: Taichi objects of an older generation are invalid.
@@ -20,6 +22,13 @@ def _cache_dir() -> str:
                           os.path.join(os.path.expanduser("~"), ".cache", "taichi_grains"))
     return os.path.join(base, "ti_offline_cache_v1")
 
+
+# Taichi prunes its offline cache once it is larger than its limit (default 100 MiB): it deletes
+# the least recently used quarter of the kernels. The test suite and the paper's scenes prepare
+# many geometries (~150 MB of kernels), so with the default every run evicted kernels that the
+# next one needed and compiled them again, ~10 s per geometry (measured 2026-12-20: the default
+# suite's CPU time went from 10.5 to 16.3 min; docs/performance.md, trap 13).
+OFFLINE_CACHE_BYTES = 1024**3  # (Taichi keeps the limit in a 32-bit int)
 
 # Taichi holds its offline cache's lock file only while it reads or writes the cache's index
 # (well under a second); one older than this was left by a killed process.
@@ -83,6 +92,7 @@ def init(arch: str = "cpu", threads: int | None = None, offline_cache: bool = Tr
         ti.reset()
     if offline_cache:
         remove_stale_cache_lock(_cache_dir())
+    source_positions.install()  # seconds less per new engine (engine/source_positions.py)
     kwargs = dict(
         arch=_ARCHES[arch],
         default_fp=ti.f64,
@@ -90,6 +100,7 @@ def init(arch: str = "cpu", threads: int | None = None, offline_cache: bool = Tr
         debug=debug,
         offline_cache=offline_cache,
         offline_cache_file_path=_cache_dir(),
+        offline_cache_max_size_of_files=OFFLINE_CACHE_BYTES,
         log_level=ti.WARN,
         # Without these two flags a parallel loop over fewer than ~512 systems runs on one
         # thread (docs/performance.md#traps-of-taichi-on-a-cpu).
