@@ -10,12 +10,17 @@ Smooth (docs/model.md#smooth-binary-collision), with u_n = g . n < 0 and g_t = g
     j = (1/2) [(1 + e_n) u_n n + (1 - e_t) g_t],
     loss = (1/4) [(1 - e_n^2) u_n^2 + (1 - e_t^2) |g_t|^2]       (kinetic energy per mass).
 
-Rough, in the x-z plane with spins about +y (docs/model.md#pair-impact): t = (n_z, -n_x),
-s = g . t - a (w_i + w_j), beta from ``friction.sliding_beta``,
+Rough (docs/model.md#pair-impact), with the contact points' slip s, beta from
+``friction.sliding_beta``:
 
-    j = (1/2) [(1 + e_n) u_n n + (q/(1+q)) (1 + beta) s t],
-    dw_i = dw_j = (1 + beta) s / (2 a (1 + q)),
-    loss = (1/4) [(1 - e_n^2) u_n^2 + (q/(1+q)) (1 - beta^2) s^2].
+    j = (1/2) [(1 + e_n) u_n n + (q/(1+q)) (1 + beta) s],
+    loss = (1/4) [(1 - e_n^2) u_n^2 + (q/(1+q)) (1 - beta^2) |s|^2].
+
+In three dimensions (spins w vectors [rad/s]) s = g_t - a (w_i + w_j) x n and
+dw_i = dw_j = (1 + beta) (n x s) / (2 a (1 + q)) (docs/model.md#rough-spheres-in-three-dimensions).
+In the x-z plane, with spins about +y, these are scalars along t = y x n = (n_z, -n_x):
+s = g . t - a (w_i + w_j) and dw = (1 + beta) s / (2 a (1 + q)). One ``rough_impulse`` serves
+both, chosen at compile time by the length of g.
 """
 
 
@@ -50,20 +55,30 @@ def plane_tangent(n):
 
 @ti.func
 def rough_impulse(g, n, un, e, spin_sum, radius, mu, beta0, q_ratio, q_mass, spin_pair):
-    """Rough binary impulse in the x-z plane: (j [m/s], dw [rad/s] of each sphere, energy loss
-    per mass [m^2/s^2]).
+    """Rough binary impulse: (j [m/s], dw [rad/s] of each sphere, energy loss per mass
+    [m^2/s^2]).
 
-    ``spin_sum`` = w_i + w_j [rad/s]; ``radius`` a [m]; Coulomb ``mu`` and ``beta0``; the
-    factors of ``friction.spin_factors``: ``q_ratio`` = 1 + 1/q, ``q_mass`` = q/(1+q),
+    ``spin_sum`` = w_i + w_j [rad/s] (a scalar about +y in the x-z plane, a 3-vector in three
+    dimensions, and dw likewise); ``radius`` a [m]; Coulomb ``mu`` and ``beta0``; the factors
+    of ``friction.spin_factors``: ``q_ratio`` = 1 + 1/q, ``q_mass`` = q/(1+q),
     ``spin_pair`` = 1/(2a(1+q)). mu = 0 gives the smooth impulse with e_t = 1 bit for bit.
     """
-    t = plane_tangent(n)
-    slip = g.dot(t) - radius * spin_sum
-    beta = sliding_beta(beta0, mu * (1.0 + e) * q_ratio * -un, slip)
-    bs = (1.0 + beta) * slip
-    j = 0.5 * ((1.0 + e) * un * n + q_mass * bs * t)
-    loss = 0.25 * ((1.0 - e * e) * un * un + q_mass * (1.0 - beta * beta) * slip * slip)
-    return j, bs * spin_pair, loss
+    if ti.static(g.n == 2):
+        t = plane_tangent(n)
+        slip = g.dot(t) - radius * spin_sum
+        beta = sliding_beta(beta0, mu * (1.0 + e) * q_ratio * -un, slip)
+        bs = (1.0 + beta) * slip
+        j = 0.5 * ((1.0 + e) * un * n + q_mass * bs * t)
+        loss = 0.25 * ((1.0 - e * e) * un * un + q_mass * (1.0 - beta * beta) * slip * slip)
+        return j, bs * spin_pair, loss
+    else:
+        slip = g - un * n - radius * spin_sum.cross(n)
+        s2 = slip.dot(slip)
+        beta = sliding_beta(beta0, mu * (1.0 + e) * q_ratio * -un, ti.sqrt(s2))
+        bs = (1.0 + beta) * slip
+        j = 0.5 * ((1.0 + e) * un * n + q_mass * bs)
+        loss = 0.25 * ((1.0 - e * e) * un * un + q_mass * (1.0 - beta * beta) * s2)
+        return j, spin_pair * n.cross(bs), loss
 
 
 @ti.func

@@ -65,6 +65,24 @@ def rough_wall_tangential(vx, w, t_x, dvz, radius, mu, beta0, q_ratio, q_mass, s
     return vx - q_mass * bs * t_x, w + bs * spin_wall
 
 
+@ti.func
+def rough_wall_impulse(v, w, n_w, dvn, radius, mu, beta0, q_ratio, q_mass, spin_wall):
+    """Velocity [m/s] and spin [rad/s] 3-vectors after the tangential part of a rough impact on
+    a flat wall with unit normal ``n_w`` into the domain, for a sphere with velocity ``v``
+    relative to the wall (its normal part already changed by ``dvn`` [m/s] >= 0 along n_w) and
+    spin ``w`` (docs/model.md#rough-spheres-in-three-dimensions): the contact point's slip
+    s = v_t - a w x n_w becomes -beta s, with
+
+        v' = v - (q/(1+q)) (1 + beta) s,    w' = w + (1 + beta) (n_w x s) / (a (1 + q)),
+
+    ``spin_wall`` = 1/(a(1+q)) [1/m]. ``rough_wall_tangential`` is its projection on the x-z
+    plane, for the bottom and the lid."""
+    slip = v - v.dot(n_w) * n_w - radius * w.cross(n_w)
+    beta = sliding_beta(beta0, mu * q_ratio * dvn, ti.sqrt(slip.dot(slip)))
+    bs = (1.0 + beta) * slip
+    return v - q_mass * bs, w + spin_wall * n_w.cross(bs)
+
+
 @ti.data_oriented
 class WallSweep:
     """Bottom and lid impacts of one engine's systems (``state``; ``geometry``; ``flight``:
