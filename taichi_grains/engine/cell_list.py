@@ -1,0 +1,176 @@
+"""Contact search by a cell list: particles binned into cells, pairs from neighbouring cells.
+
+For layers that are wide in two directions (issue 23: spheres in three dimensions), where the
+sweep and prune along x of engine/neighbours.py meets a whole cross-section of the layer per
+particle. The box (2 or 3 axes, each periodic or between walls) is cut into cells at least
+``reach`` [m] wide along every axis, so a pair closer than ``reach`` lies in the same or in
+adjacent cells: each particle meets the 3^dim cells around its own, and the cost per particle
+stays flat as N grows at a fixed density (``benchmarks/cell_list_scaling.py``).
+
+Fixed capacity, reported overflow (the way JAX-MD and HOOMD-blue keep their cell lists static):
+each cell holds at most ``cell_capacity`` particles and the list at most ``max_pairs`` pairs.
+A particle that finds its cell full, or a pair that finds the list full, is counted in
+``overflow`` instead of being stored, and the caller must refuse the result (``build`` returns
+the count). The order of the pairs is deterministic: the particles are binned and searched in
+index order on one thread.
+
+Positions are in [0, L) along periodic axes and in [0, L] between walls; a position outside
+is binned in the nearest cell of a wall axis (the engine's checks catch escapes).
+"""
+
+
+import math
+
+import numpy as np
+import taichi as ti
+
+
+def cells_along(length: float, reach: float, periodic: bool) -> int:
+    """Cells along one axis of ``length`` [m], each at least ``reach`` [m] wide.
+
+    A periodic axis needs 3 cells or more, so that the 3 cells around a particle are distinct;
+    a shorter periodic axis is refused (``ValueError`` naming the rule)."""
+    if not (length > 0.0 and reach > 0.0 and math.isfinite(length) and math.isfinite(reach)):
+        raise ValueError(f"cell list: length={length!r} and reach={reach!r} must be finite and"
+                         " > 0 [m].")
+    n = max(1, int(length // reach))
+    if periodic and n < 3:
+        raise ValueError(f"cell list: a periodic axis of length {length!r} m holds {n} cell(s)"
+                         f" of at least reach={reach!r} m; it needs 3 or more (length >="
+                         " 3 reach). Use the pair list of engine/neighbours.py for such a"
+                         " narrow axis.")
+    return n
+
+
+@ti.data_oriented
+class CellList:
+    """A cell list for up to ``n_max`` particles in a box of ``lengths`` [m] (2 or 3 axes) with
+    ``periodic`` flags per axis, listing the pairs closer than ``reach`` [m]."""
+
+    def __init__(self, n_max: int, lengths, periodic, reach: float, cell_capacity: int = 16,
+                 max_pairs: int | None = None):
+        self.dim = len(lengths)
+        if self.dim not in (2, 3) or len(periodic) != self.dim:
+            raise ValueError(f"cell list: lengths={lengths!r} and periodic={periodic!r} must"
+                             " both have 2 or 3 entries, one per axis.")
+        if cell_capacity < 1 or n_max < 1:
+            raise ValueError(f"cell list: n_max={n_max!r} and cell_capacity={cell_capacity!r}"
+                             " must be >= 1.")
+        self.lengths = tuple(float(v) for v in lengths)
+        self.periodic = tuple(bool(p) for p in periodic)
+        self.reach = float(reach)
+        self.shape = tuple(cells_along(L, self.reach, p)
+                           for L, p in zip(self.lengths, self.periodic))
+        self.width = tuple(L / n for L, n in zip(self.lengths, self.shape))  # [m], >= reach
+        self.n_cells = math.prod(self.shape)
+        self.cell_capacity = int(cell_capacity)
+        self.max_pairs = int(max_pairs if max_pairs is not None else 8 * n_max)
+        self.count = ti.field(ti.i32, self.n_cells)
+        self.members = ti.field(ti.i32, (self.n_cells, self.cell_capacity))
+        self.cell_of_particle = ti.field(ti.i32, n_max)
+        self.pair_p = ti.field(ti.i32, self.max_pairs)
+        self.pair_q = ti.field(ti.i32, self.max_pairs)
+        self.n_pairs = ti.field(ti.i32, ())
+        self.overflow = ti.field(ti.i32, ())
+
+    @ti.func
+    def cell_index(self, p):
+        """The integer cell coordinates of position ``p`` [m] (a ``dim``-vector)."""
+        c = ti.Vector([0] * self.dim)
+        for a in ti.static(range(self.dim)):
+            k = ti.cast(ti.floor(p[a] / self.width[a]), ti.i32)
+            if ti.static(self.periodic[a]):
+                k = k % self.shape[a]  # Taichi's % of ints takes the divisor's sign
+            else:
+                k = ti.min(ti.max(k, 0), self.shape[a] - 1)
+            c[a] = k
+        return c
+
+    @ti.func
+    def flat(self, c):
+        """Flat index of cell coordinates ``c`` (x fastest)."""
+        f = 0
+        for a in ti.static(list(reversed(range(self.dim)))):
+            f = f * self.shape[a] + c[a]
+        return f
+
+    @ti.func
+    def separation(self, p, q):
+        """p - q [m] with the minimum image along the periodic axes."""
+        d = p - q
+        for a in ti.static(range(self.dim)):
+            if ti.static(self.periodic[a]):
+                L = self.lengths[a]
+                if d[a] > 0.5 * L:
+                    d[a] -= L
+                elif d[a] < -0.5 * L:
+                    d[a] += L
+        return d
+
+    @ti.kernel
+    def _build(self, pos: ti.types.ndarray(), n: ti.i32):
+        ti.loop_config(serialize=True)
+        for c in range(self.n_cells):
+            self.count[c] = 0
+        self.n_pairs[None] = 0
+        self.overflow[None] = 0
+        ti.loop_config(serialize=True)
+        for i in range(n):
+            p = ti.Vector([pos[i, a] for a in ti.static(range(self.dim))])
+            f = self.flat(self.cell_index(p))
+            self.cell_of_particle[i] = f
+            k = self.count[f]
+            if k < self.cell_capacity:
+                self.members[f, k] = i
+                self.count[f] = k + 1
+            else:
+                self.overflow[None] += 1
+        r2 = self.reach * self.reach
+        ti.loop_config(serialize=True)
+        for i in range(n):
+            p = ti.Vector([pos[i, a] for a in ti.static(range(self.dim))])
+            c = self.cell_index(p)
+            # The 3^dim cells around c, as a runtime loop: unrolled, it made the kernel take
+            # a minute to compile.
+            for o in range(3 ** self.dim):
+                nb = c
+                inside = True
+                code = o
+                for a in ti.static(range(self.dim)):
+                    nb[a] += code % 3 - 1
+                    code //= 3
+                    if ti.static(self.periodic[a]):
+                        nb[a] = (nb[a] + self.shape[a]) % self.shape[a]
+                    elif nb[a] < 0 or nb[a] >= self.shape[a]:
+                        inside = False
+                if inside:
+                    f = self.flat(nb)
+                    for m in range(self.count[f]):
+                        j = self.members[f, m]
+                        if j > i:
+                            q = ti.Vector([pos[j, a] for a in ti.static(range(self.dim))])
+                            d = self.separation(p, q)
+                            if d.dot(d) < r2:
+                                k = self.n_pairs[None]
+                                if k < self.max_pairs:
+                                    self.pair_p[k] = i
+                                    self.pair_q[k] = j
+                                    self.n_pairs[None] = k + 1
+                                else:
+                                    self.overflow[None] += 1
+
+    def build(self, positions) -> int:
+        """Bin ``positions`` [m], an (n, dim) float64 array, and list the pairs closer than
+        ``reach``; returns the overflow count (0: every particle binned, every pair listed)."""
+        pos = np.ascontiguousarray(positions, dtype=np.float64)
+        n_max = self.cell_of_particle.shape[0]
+        if pos.ndim != 2 or pos.shape[1] != self.dim or pos.shape[0] > n_max:
+            raise ValueError(f"cell list: positions of shape {pos.shape} must be (n, {self.dim})"
+                             f" with n <= n_max = {n_max}.")
+        self._build(pos, pos.shape[0])
+        return int(self.overflow[None])
+
+    def pairs(self):
+        """The listed pairs (i, j), i < j, as an (n_pairs, 2) int array, in list order."""
+        n = int(self.n_pairs[None])
+        return np.stack([self.pair_p.to_numpy()[:n], self.pair_q.to_numpy()[:n]], axis=1)
