@@ -24,6 +24,8 @@ import math
 import numpy as np
 import taichi as ti
 
+from .geometry import min_image
+
 
 def cells_along(length: float, reach: float, periodic: bool) -> int:
     """Cells along one axis of ``length`` [m], each at least ``reach`` [m] wide.
@@ -100,11 +102,7 @@ class CellList:
         d = p - q
         for a in ti.static(range(self.dim)):
             if ti.static(self.periodic[a]):
-                L = self.lengths[a]
-                if d[a] > 0.5 * L:
-                    d[a] -= L
-                elif d[a] < -0.5 * L:
-                    d[a] += L
+                d[a] = min_image(d[a], self.lengths[a])
         return d
 
     @ti.kernel
