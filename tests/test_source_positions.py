@@ -4,12 +4,11 @@ transform say what Taichi's own say (Taichi's original builder is the reference)
 from __future__ import annotations
 
 import taichi as ti
-from conftest import gas_config
+from conftest import D, gas_config
 from taichi.lang.ast.ast_transformer_utils import ASTTransformerContext
 
 import taichi_grains as tg
 from taichi_grains.engine import source_positions
-from taichi_grains.simulation import driver
 
 
 def test_every_node_of_an_engine_gets_taichis_message(monkeypatch):
@@ -25,8 +24,9 @@ def test_every_node_of_an_engine_gets_taichis_message(monkeypatch):
         return ours
 
     monkeypatch.setattr(ASTTransformerContext, "get_pos_info", both)
-    driver.clear_engines()  # a new engine: every kernel of the step is transformed again
-    tg.simulate(gas_config(n_particles=3, duration=1e-4))
+    # A geometry no other test uses, so a new engine whose kernels are all transformed (the
+    # other engines of this worker are kept).
+    tg.simulate(gas_config(n_particles=3, width=19 * D, duration=1e-4))
     assert len(compared) > 1000
     wrapped = 0
     for ours, theirs, src, node in compared:
