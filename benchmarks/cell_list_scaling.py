@@ -7,7 +7,11 @@ the search does not care), is binned and searched for the pairs closer than 1.5 
 over ``--repeats`` builds, per particle, and the pairs found; a flat column is what the design
 promises (a sweep and prune along x would grow like N^(1/2) per particle in such a layer).
 
-    python benchmarks/cell_list_scaling.py [--sizes 1000 10000 100000] [--repeats 7]
+    python benchmarks/cell_list_scaling.py [--sizes 1000 10000 100000] [--repeats 7] [--sorted]
+
+``--sorted`` numbers the particles in cell order first (x fastest within y within z, as
+HOOMD-blue and JAX-MD reorder theirs): neighbours are then near in memory too, which tells how
+much of the cost at large N is cache misses rather than the search.
 
 One thread (the engine runs one system per thread). Times include passing the positions from
 NumPy to the kernel.
@@ -36,6 +40,7 @@ def main(argv=None):
     p.add_argument("--sizes", type=int, nargs="+", default=[1000, 3000, 10000, 30000, 100000])
     p.add_argument("--repeats", type=int, default=7)
     p.add_argument("--fraction", type=float, default=0.3, help="solid volume fraction")
+    p.add_argument("--sorted", action="store_true", help="number the particles in cell order")
     args = p.parse_args(argv)
 
     from taichi_grains.engine import init
@@ -47,6 +52,9 @@ def main(argv=None):
     print("|---|---|---|---|---|---|")
     for n in args.sizes:
         pos, lengths = layer(n, args.fraction, rng)
+        if args.sorted:
+            cell = np.floor(pos / (1.5 * D)).astype(np.int64)
+            pos = pos[np.lexsort((cell[:, 0], cell[:, 1], cell[:, 2]))]
         cells = CellList(n, lengths, (True, True, False), 1.5 * D, cell_capacity=32,
                          max_pairs=16 * n)
         assert cells.build(pos) == 0, "overflow: raise cell_capacity or max_pairs"
