@@ -16,12 +16,11 @@ from taichi_grains.engine import init  # noqa: E402
 
 init()
 
+from test_engine_modules import _wall_rough, rough  # noqa: E402  (the 2D code path's kernels)
+
 from taichi_grains.engine.friction import spin_factors  # noqa: E402
 from taichi_grains.engine.pair_impulse import normal_velocity, rough_impulse  # noqa: E402
-from taichi_grains.engine.walls import (  # noqa: E402
-    rough_wall_impulse,
-    rough_wall_tangential,
-)
+from taichi_grains.engine.walls import rough_wall_impulse  # noqa: E402
 
 RADIUS = 0.4e-3  # a [m]
 Q = 0.4  # solid sphere, I = q m a^2
@@ -47,20 +46,6 @@ def rough3(g, n, spin_sum, e, mu, beta0, q=Q):
     _rough3(np.asarray(g, float), np.asarray(n, float), np.asarray(spin_sum, float), e, mu,
             beta0, q, out)
     return out[:3], out[3:6], out[6]
-
-
-@ti.kernel
-def _rough2(g: ti.types.ndarray(), n: ti.types.ndarray(), w: ti.f64, e: ti.f64, mu: ti.f64,
-            beta0: ti.f64, q: ti.f64, out: ti.types.ndarray()):
-    gv = ti.Vector([g[0], g[1]])
-    nv = ti.Vector([n[0], n[1]])
-    q_ratio, q_mass, spin_pair = spin_factors(q, RADIUS)
-    j, dw, loss = rough_impulse(gv, nv, normal_velocity(gv, nv), e, w, RADIUS, mu, beta0,
-                                q_ratio, q_mass, spin_pair)
-    out[0] = j[0]
-    out[1] = j[1]
-    out[2] = dw
-    out[3] = loss
 
 
 def contact_slip(v_i, v_j, w_i, w_j, n):
@@ -134,15 +119,14 @@ def test_in_the_x_z_plane_the_3d_rule_is_the_engines_2d_rule(mu, beta0):
     if (v_i - v_j) @ n2 > 0:
         n2 = -n2
     w_sum = 80.0
-    out = np.zeros(4)
-    _rough2(v_i - v_j, n2, w_sum, 0.7, mu, beta0, Q, out)
+    j2, dw2, loss2 = rough(v_i - v_j, n2, 0.7, w_sum, mu, beta0)
     # (x, z) -> (x, 0, z); a spin w about +y.
     j3, dw3, loss3 = rough3(np.array([0.5, 0.0, -0.5]), np.array([n2[0], 0.0, n2[1]]),
                             np.array([0.0, w_sum, 0.0]), 0.7, mu, beta0)
-    np.testing.assert_allclose(j3[[0, 2]], out[:2], rtol=1e-13)
+    np.testing.assert_allclose(j3[[0, 2]], j2, rtol=1e-13)
     assert abs(j3[1]) < 1e-18 and abs(dw3[0]) < 1e-12 and abs(dw3[2]) < 1e-12
-    np.testing.assert_allclose(dw3[1], out[2], rtol=1e-13)
-    np.testing.assert_allclose(loss3, out[3], rtol=1e-13)
+    np.testing.assert_allclose(dw3[1], dw2, rtol=1e-13)
+    np.testing.assert_allclose(loss3, loss2, rtol=1e-13)
 
 
 @ti.kernel
@@ -198,22 +182,12 @@ def test_a_wall_slide_changes_the_tangential_velocity_by_mu_times_the_normal_cha
                                rtol=1e-12)
 
 
-@ti.kernel
-def _wall2(vx: ti.f64, w: ti.f64, t_x: ti.f64, dvz: ti.f64, mu: ti.f64, beta0: ti.f64,
-           q: ti.f64, out: ti.types.ndarray()):
-    q_ratio, q_mass, spin_pair = spin_factors(q, RADIUS)
-    vx2, w2 = rough_wall_tangential(vx, w, t_x, dvz, RADIUS, mu, beta0, q_ratio, q_mass,
-                                    2.0 * spin_pair)
-    out[0] = vx2
-    out[1] = w2
-
-
 @pytest.mark.parametrize("wall, t_x", [("bottom", 1.0), ("lid", -1.0)])
 @pytest.mark.parametrize("mu", [1e6, 0.1])
 def test_the_2d_wall_rule_is_the_3d_one_in_the_x_z_plane(wall, t_x, mu):
     vx, w = 0.4, -200.0
     out = np.zeros(2)
-    _wall2(vx, w, t_x, t_x * 0.5, mu, 0.35, Q, out)  # the normal change, along z
+    _wall_rough(vx, w, t_x, t_x * 0.5, mu, 0.35, Q, out)  # the normal change, along z
     v3, w3 = wall3([vx, 0.0, 0.0], [0.0, w, 0.0], WALLS[wall], 0.5, mu, 0.35)
     np.testing.assert_allclose([v3[0], w3[1]], out, rtol=1e-13)
     assert v3[1] == 0.0 and v3[2] == 0.0 and w3[0] == 0.0 and w3[2] == 0.0

@@ -69,7 +69,7 @@ class CellList:
         self.max_pairs = int(max_pairs if max_pairs is not None else 8 * n_max)
         self.count = ti.field(ti.i32, self.n_cells)
         self.members = ti.field(ti.i32, (self.n_cells, self.cell_capacity))
-        self.cell_of_particle = ti.field(ti.i32, n_max)
+        self.n_max = int(n_max)
         self.pair_p = ti.field(ti.i32, self.max_pairs)
         self.pair_q = ti.field(ti.i32, self.max_pairs)
         self.n_pairs = ti.field(ti.i32, ())
@@ -116,7 +116,6 @@ class CellList:
         for i in range(n):
             p = ti.Vector([pos[i, a] for a in ti.static(range(self.dim))])
             f = self.flat(self.cell_index(p))
-            self.cell_of_particle[i] = f
             k = self.count[f]
             if k < self.cell_capacity:
                 self.members[f, k] = i
@@ -161,7 +160,7 @@ class CellList:
         """Bin ``positions`` [m], an (n, dim) float64 array, and list the pairs closer than
         ``reach``; returns the overflow count (0: every particle binned, every pair listed)."""
         pos = np.ascontiguousarray(positions, dtype=np.float64)
-        n_max = self.cell_of_particle.shape[0]
+        n_max = self.n_max
         if pos.ndim != 2 or pos.shape[1] != self.dim or pos.shape[0] > n_max:
             raise ValueError(f"cell list: positions of shape {pos.shape} must be (n, {self.dim})"
                              f" with n <= n_max = {n_max}.")
