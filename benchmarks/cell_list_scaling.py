@@ -62,7 +62,7 @@ def main(argv=None):
         for _ in range(args.repeats):
             t0 = time.perf_counter()
             cells.build(pos)
-            n_pairs = int(cells.n_pairs[None])  # waits for the kernel
+            n_pairs = int(cells.n_pairs[0])  # waits for the kernel
             times.append(time.perf_counter() - t0)
         t = float(np.median(times))
         box = " × ".join(f"{L / D:.0f}" for L in lengths)

@@ -55,6 +55,9 @@ PAPER_MODELS = ("stated", "closure")
 CLOSURE_KAPPA = 0.1 * 1000.0 ** 0.2  # [(s/m)^(1/5)], kappa = 0.1 with v in mm/s
 CLOSURE_VISCOSITY = 1.0  # [Pa s], the paper's "1.0" read as Pa s
 
+# The fields of the third dimension and their defaults (a two-dimensional config).
+THREE_D_DEFAULTS = {"depth": None, "periodic_y": False}
+
 OVERLAP_CORRECTIONS = ("backoff", "push")
 PRECISIONS = ("f64", "f32")
 PLACEMENTS = ("random", "lattice")
@@ -156,11 +159,13 @@ class SimulationConfig(SinusoidalDrive):
         (docs/model.md). Must stay 1 with ``friction``: a rough sphere's tangential loss is
         set by mu and beta0, and the two rules would contradict each other.
     friction : CoulombFriction or None
-        Rough spheres that spin about y: Coulomb friction mu with tangential restitution beta0
-        for pair impacts (docs/model.md, "Rough spheres"). ``None`` (default): smooth spheres,
-        no rotation, the paper's stated model.
+        Rough spheres that spin (about y in two dimensions, a vector spin in three): Coulomb
+        friction mu with tangential restitution beta0 for pair impacts (docs/model.md,
+        "Rough spheres"). ``None`` (default): smooth spheres, no rotation, the paper's stated
+        model.
     wall_friction : CoulombFriction or None
-        The same for bottom and lid impacts; ``None`` uses ``friction`` (the paper: "the same
+        The same for wall impacts (bottom and lid; front and back walls in three
+        dimensions); ``None`` uses ``friction`` (the paper: "the same
         rule is applied to particle-wall collisions").
     inertia_factor : float
         q in the moment of inertia I = q m (d/2)^2, 0 < q <= 1 [-]; 2/5 is a solid sphere,
@@ -193,6 +198,15 @@ class SimulationConfig(SinusoidalDrive):
     periodic_z : bool
         Test geometry: no walls, periodic in z too (needs gamma = 0 and gravity = 0); for the
         kinetic-theory checks of a homogeneous gas.
+    depth : float or None
+        ``None`` (default): disks in the x-z plane, the two-dimensional engine. A length L_y
+        [m] >= d: spheres in three dimensions in a cell L_x x L_y x L_z, between flat front
+        and back walls at y = 0 and y = L_y that take the wall laws of bottom and lid
+        (``wall_restitution``, ``wall_friction``); positions, velocities and spins then have
+        three components (docs/model.md#spheres-in-three-dimensions).
+    periodic_y : bool
+        With a ``depth``: y periodic instead of front and back walls (wide layers); needs
+        depth >= 4.5 d (three cells of the cell list).
     seed : int
         Seed of the initial placement [-].
     """
@@ -221,6 +235,8 @@ class SimulationConfig(SinusoidalDrive):
     placement: str = "random"
     periodic_z: bool = False
     seed: int = 1
+    depth: float | None = None
+    periodic_y: bool = False
 
     def __post_init__(self):
         for f in dataclasses.fields(self):
@@ -317,12 +333,43 @@ class SimulationConfig(SinusoidalDrive):
                   "Set gamma=0.0 and gravity=0.0, or periodic_z=False.")
         if not _is_int(self.seed) or self.seed < 0:
             _fail("seed", self.seed, "", "it must be an integer >= 0", "")
+        self._validate_depth()
         # The same rule the placement uses (capacity.py), so that a config that cannot be placed
         # is refused here and not only when a run starts.
-        message = capacity_error(self.n_particles, d, self.width, self.height, self.placement)
+        message = capacity_error(self.n_particles, d, self.width, self.height, self.placement,
+                                 depth=self.depth, periodic_y=self.periodic_y,
+                                 periodic_z=self.periodic_z)
         if message:
             raise ConfigError(message)
         self._validate_timing()
+
+    def _validate_depth(self):
+        """The third dimension: a depth of at least d, ``periodic_y`` only with a depth."""
+        if not isinstance(self.periodic_y, bool):
+            _fail("periodic_y", self.periodic_y, "", "it must be True or False", "")
+        d = self.diameter
+        if self.depth is None:
+            if self.periodic_y:
+                _fail("periodic_y", True, "", "a periodic y needs a third dimension, and"
+                      " depth = None is the two-dimensional engine (disks in the x-z plane)",
+                      "Give a depth, e.g. depth=40 * diameter, or set periodic_y=False.")
+            return
+        if not _is_real(self.depth) or self.depth < d * (1.0 - 1e-12):
+            _fail("depth", self.depth, "m", f"it must be None (two dimensions) or a length of at"
+                  f" least one diameter (d = {d:g} m): a sphere must fit between the front and"
+                  " back walls", f"Use depth >= {d:g} m, e.g. depth={1.25 * d:g} (1.25 d).")
+        if self.periodic_y and self.depth < 4.5 * d:
+            _fail("depth", self.depth, "m", f"with periodic_y it must be at least 4.5 d ="
+                  f" {4.5 * d:g} m (three cells of the cell list, each 1.5 d wide)",
+                  "Use a deeper layer, or front and back walls (periodic_y=False).")
+        if self.width < 4.5 * d:
+            _fail("width", self.width, "m", f"in three dimensions it must be at least 4.5 d ="
+                  f" {4.5 * d:g} m (three cells of the cell list along the periodic x)",
+                  "Widen the container.")
+        if self.periodic_z and self.height < 4.5 * d:
+            _fail("height", self.height, "m", f"with periodic_z in three dimensions it must be"
+                  f" at least 4.5 d = {4.5 * d:g} m (three cells of the cell list)",
+                  "Raise the box.")
 
     def _validate_timing(self):
         """The driving, the time step and the frame count: finite, safe and bounded."""
@@ -372,6 +419,20 @@ class SimulationConfig(SinusoidalDrive):
     def mass(self) -> float:
         """Mass of one sphere, rho pi d^3 / 6 [kg]."""
         return self.density * math.pi * self.diameter**3 / 6.0
+
+    @property
+    def dim(self) -> int:
+        """Space dimensions: 2 (disks in the x-z plane, ``depth=None``) or 3 (spheres)."""
+        return 2 if self.depth is None else 3
+
+    @property
+    def volume_fraction(self) -> float:
+        """N pi d^3 / (6 L_x L_y L_z) [-] (three dimensions only)."""
+        if self.depth is None:
+            raise ValueError("volume_fraction needs a depth (three dimensions); a"
+                             " two-dimensional config has area_fraction.")
+        return self.n_particles * math.pi * self.diameter**3 / (
+            6 * self.width * self.depth * self.height)
 
     @property
     def rough(self) -> bool:
@@ -481,6 +542,11 @@ class SimulationConfig(SinusoidalDrive):
     # ---------------------------------------------------------------- serialisation
     def to_dict(self) -> dict:
         data = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        # The fields of the third dimension are written only when used, so a two-dimensional
+        # config's dict, JSON and sweep keys are those of the versions before them.
+        for name, default in THREE_D_DEFAULTS.items():
+            if data[name] == default:
+                del data[name]
         data["restitution"] = law_to_dict(self.restitution)
         for name in ("wall_restitution", "friction", "wall_friction"):
             if getattr(self, name) is not None:

@@ -18,15 +18,17 @@ def check_frame(frame: str) -> None:
 
 
 def _z_of(position) -> np.ndarray:
-    """z coordinates from a (F, N) array of heights or a (F, N, 2) array of (x, z) positions."""
+    """z coordinates from a (F, N) array of heights, or the last component of a (F, N, 2)
+    array of (x, z) or a (F, N, 3) array of (x, y, z) positions."""
     position = np.asarray(position)
     if position.ndim == 3:
-        if position.shape[2] != 2:
-            raise ValueError(f"position has shape {position.shape}: expected (F, N, 2).")
-        return position[..., 1]
+        if position.shape[2] not in (2, 3):
+            raise ValueError(f"position has shape {position.shape}: expected (F, N, 2) or"
+                             " (F, N, 3).")
+        return position[..., -1]
     if position.ndim != 2:
         raise ValueError(f"position_z has shape {position.shape}: expected (F, N) heights or"
-                         " (F, N, 2) positions.")
+                         " (F, N, 2) or (F, N, 3) positions.")
     return position
 
 

@@ -9,7 +9,8 @@ frame:
 
     vbar_j = sum_i v_i / N_j,        T_j = sum_i ``|v_i - vbar_j|^2`` / N_j     [m^2/s^2]
 
-summed over **all** velocity components (v_x and v_z). In 2D this is 2 T_kin / m, twice the
+summed over **all** velocity components (v_x and v_z; v_x, v_y and v_z for spheres in three
+dimensions, whose strips span the whole depth). In 2D this is 2 T_kin / m, twice the
 per-component kinetic temperature that the hard-disk kinetic theory
 (docs/validation.md#where-the-expected-numbers-come-from) uses, so it
 is *not* that quantity. The mean over strips is T_bar = (1/N_c') sum_j T_j, unweighted, over the
@@ -87,8 +88,8 @@ def compartment_com_height(position, width: float, container_z=None,
 
     Parameters
     ----------
-    position : (F, N, 2) array
-        Particle centres (x, z), lab frame [m].
+    position : (F, N, 2) or (F, N, 3) array
+        Particle centres (x, z) or (x, y, z), lab frame [m]; a strip spans the whole depth.
     width : float
         Container width L_x [m].
     container_z : (F,) array or None
@@ -104,8 +105,9 @@ def compartment_com_height(position, width: float, container_z=None,
     """
     check_frame(frame)
     position = np.asarray(position)
-    if position.ndim != 3 or position.shape[2] != 2:
-        raise ValueError(f"position has shape {position.shape}: expected (F, N, 2).")
+    if position.ndim != 3 or position.shape[2] not in (2, 3):
+        raise ValueError(f"position has shape {position.shape}: expected (F, N, 2) or"
+                         " (F, N, 3).")
     n_frames, n_particles = position.shape[:2]
     if frame == "container":
         if container_z is None:
@@ -117,7 +119,7 @@ def compartment_com_height(position, width: float, container_z=None,
     for s in _chunks(n_frames, n_particles):
         lab = _labels(position[s, :, 0], width, n_compartments)
         size = out[s].size
-        z = position[s, :, 1].astype(np.float64)
+        z = position[s, :, -1].astype(np.float64)  # z is the last component in 2D and 3D
         if frame == "container":
             z = z - container_z[s, None]
         count = np.bincount(lab, minlength=size)

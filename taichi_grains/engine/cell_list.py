@@ -1,18 +1,21 @@
 """Contact search by a cell list: particles binned into cells, pairs from neighbouring cells.
 
-For layers that are wide in two directions (issue 23: spheres in three dimensions), where the
-sweep and prune along x of engine/neighbours.py meets a whole cross-section of the layer per
-particle. The box (2 or 3 axes, each periodic or between walls) is cut into cells at least
-``reach`` [m] wide along every axis, so a pair closer than ``reach`` lies in the same or in
-adjacent cells: each particle meets the 3^dim cells around its own, and the cost per particle
-stays flat as N grows at a fixed density (``benchmarks/cell_list_scaling.py``).
+For layers that are wide in two directions (spheres in three dimensions, engine/spheres/),
+where the sweep and prune along x of engine/neighbours.py meets a whole cross-section of the
+layer per particle. The box (2 or 3 axes, each periodic or between walls) is cut into cells at
+least ``reach`` [m] wide along every axis, so a pair closer than ``reach`` lies in the same or
+in adjacent cells: each particle meets the 3^dim cells around its own, and the cost per
+particle stays flat as N grows at a fixed density (``benchmarks/cell_list_scaling.py``).
 
 Fixed capacity, reported overflow (the way JAX-MD and HOOMD-blue keep their cell lists static):
-each cell holds at most ``cell_capacity`` particles and the list at most ``max_pairs`` pairs.
-A particle that finds its cell full, or a pair that finds the list full, is counted in
+each cell holds at most ``cell_capacity`` particles and a system's list at most ``max_pairs``
+pairs. A particle that finds its cell full, or a pair that finds the list full, is counted in
 ``overflow`` instead of being stored, and the caller must refuse the result (``build`` returns
-the count). The order of the pairs is deterministic: the particles are binned and searched in
-index order on one thread.
+the count; the sphere engine stops the system with a status). The order of the pairs is
+deterministic: a system's particles are binned and searched in index order on its thread.
+
+One ``CellList`` serves ``n_systems`` systems of a batch: ``build_system`` is the ``@ti.func``
+the engine calls inside its systems loop; ``build`` is the host entry for one set of positions.
 
 Positions are in [0, L) along periodic axes and in [0, L] between walls; a position outside
 is binned in the nearest cell of a wall axis (the engine's checks catch escapes).
@@ -46,18 +49,23 @@ def cells_along(length: float, reach: float, periodic: bool) -> int:
 
 @ti.data_oriented
 class CellList:
-    """A cell list for up to ``n_max`` particles in a box of ``lengths`` [m] (2 or 3 axes) with
-    ``periodic`` flags per axis, listing the pairs closer than ``reach`` [m]."""
+    """A cell list for ``n_systems`` systems of up to ``n_max`` particles in a box of
+    ``lengths`` [m] (2 or 3 axes) with ``periodic`` flags per axis, listing the pairs closer
+    than ``reach`` [m].
+
+    ``builder``: a ``ti.FieldsBuilder`` to place the fields in (the engine frees them with its
+    state); None places them in Taichi's default tree, with a positions field for ``build``.
+    """
 
     def __init__(self, n_max: int, lengths, periodic, reach: float, cell_capacity: int = 16,
-                 max_pairs: int | None = None):
+                 max_pairs: int | None = None, n_systems: int = 1, builder=None):
         self.dim = len(lengths)
         if self.dim not in (2, 3) or len(periodic) != self.dim:
             raise ValueError(f"cell list: lengths={lengths!r} and periodic={periodic!r} must"
                              " both have 2 or 3 entries, one per axis.")
-        if cell_capacity < 1 or n_max < 1:
-            raise ValueError(f"cell list: n_max={n_max!r} and cell_capacity={cell_capacity!r}"
-                             " must be >= 1.")
+        if cell_capacity < 1 or n_max < 1 or n_systems < 1:
+            raise ValueError(f"cell list: n_max={n_max!r}, cell_capacity={cell_capacity!r} and"
+                             f" n_systems={n_systems!r} must be >= 1.")
         self.lengths = tuple(float(v) for v in lengths)
         self.periodic = tuple(bool(p) for p in periodic)
         self.reach = float(reach)
@@ -66,14 +74,28 @@ class CellList:
         self.width = tuple(L / n for L, n in zip(self.lengths, self.shape))  # [m], >= reach
         self.n_cells = math.prod(self.shape)
         self.cell_capacity = int(cell_capacity)
-        self.max_pairs = int(max_pairs if max_pairs is not None else 8 * n_max)
-        self.count = ti.field(ti.i32, self.n_cells)
-        self.members = ti.field(ti.i32, (self.n_cells, self.cell_capacity))
         self.n_max = int(n_max)
-        self.pair_p = ti.field(ti.i32, self.max_pairs)
-        self.pair_q = ti.field(ti.i32, self.max_pairs)
-        self.n_pairs = ti.field(ti.i32, ())
-        self.overflow = ti.field(ti.i32, ())
+        self.max_pairs = int(max_pairs if max_pairs is not None else 8 * n_max)
+        self.B = int(n_systems)
+        B = self.B
+
+        def place(dtype, shape):
+            f = ti.field(dtype)
+            (builder.dense if builder is not None else ti.root.dense)(
+                ti.ij if len(shape) == 2 else ti.ijk, shape).place(f)
+            return f
+
+        self.count = place(ti.i32, (B, self.n_cells))
+        self.members = place(ti.i32, (B, self.n_cells, self.cell_capacity))
+        self.pair_p = place(ti.i32, (B, self.max_pairs))
+        self.pair_q = place(ti.i32, (B, self.max_pairs))
+        self.n_pairs = ti.field(ti.i32)
+        self.overflow = ti.field(ti.i32)
+        for f in (self.n_pairs, self.overflow):
+            (builder.dense if builder is not None else ti.root.dense)(ti.i, B).place(f)
+        self._host_pos = None
+        if builder is None:
+            self._host_pos = ti.Vector.field(self.dim, ti.f64, (B, self.n_max))
 
     @ti.func
     def cell_index(self, p):
@@ -105,28 +127,27 @@ class CellList:
                 d[a] = min_image(d[a], self.lengths[a])
         return d
 
-    @ti.kernel
-    def _build(self, pos: ti.types.ndarray(), n: ti.i32):
-        ti.loop_config(serialize=True)
+    @ti.func
+    def build_system(self, b, n, pos: ti.template(), origin):
+        """Bin system ``b``'s ``n`` positions ``pos[b, i]`` [m] (``dim``-vectors), less
+        ``origin`` [m] (the moving container's bottom: cells are in its frame), and list its
+        pairs closer than ``reach``; returns the overflow count."""
         for c in range(self.n_cells):
-            self.count[c] = 0
-        self.n_pairs[None] = 0
-        self.overflow[None] = 0
-        ti.loop_config(serialize=True)
+            self.count[b, c] = 0
+        n_pairs = 0
+        overflow = 0
         for i in range(n):
-            p = ti.Vector([pos[i, a] for a in ti.static(range(self.dim))])
-            f = self.flat(self.cell_index(p))
-            k = self.count[f]
+            f = self.flat(self.cell_index(pos[b, i] - origin))
+            k = self.count[b, f]
             if k < self.cell_capacity:
-                self.members[f, k] = i
-                self.count[f] = k + 1
+                self.members[b, f, k] = i
+                self.count[b, f] = k + 1
             else:
-                self.overflow[None] += 1
+                overflow += 1
         r2 = self.reach * self.reach
-        ti.loop_config(serialize=True)
         for i in range(n):
-            p = ti.Vector([pos[i, a] for a in ti.static(range(self.dim))])
-            c = self.cell_index(p)
+            p = pos[b, i]
+            c = self.cell_index(p - origin)
             # The 3^dim cells around c, as a runtime loop: unrolled, it made the kernel take
             # a minute to compile.
             for o in range(3 ** self.dim):
@@ -142,32 +163,48 @@ class CellList:
                         inside = False
                 if inside:
                     f = self.flat(nb)
-                    for m in range(self.count[f]):
-                        j = self.members[f, m]
+                    for m in range(self.count[b, f]):
+                        j = self.members[b, f, m]
                         if j > i:
-                            q = ti.Vector([pos[j, a] for a in ti.static(range(self.dim))])
-                            d = self.separation(p, q)
+                            d = self.separation(p, pos[b, j])
                             if d.dot(d) < r2:
-                                k = self.n_pairs[None]
-                                if k < self.max_pairs:
-                                    self.pair_p[k] = i
-                                    self.pair_q[k] = j
-                                    self.n_pairs[None] = k + 1
+                                if n_pairs < self.max_pairs:
+                                    self.pair_p[b, n_pairs] = i
+                                    self.pair_q[b, n_pairs] = j
+                                    n_pairs += 1
                                 else:
-                                    self.overflow[None] += 1
+                                    overflow += 1
+        self.n_pairs[b] = n_pairs
+        self.overflow[b] = overflow
+        return overflow
+
+    @ti.kernel
+    def _build(self, pos: ti.types.ndarray(), n: ti.i32):
+        ti.loop_config(serialize=True)
+        for i in range(n):
+            for a in ti.static(range(self.dim)):
+                self._host_pos[0, i][a] = pos[i, a]
+        ti.loop_config(serialize=True)
+        for b in range(1):
+            self.build_system(b, n, self._host_pos, ti.Vector([0.0] * self.dim))
 
     def build(self, positions) -> int:
-        """Bin ``positions`` [m], an (n, dim) float64 array, and list the pairs closer than
-        ``reach``; returns the overflow count (0: every particle binned, every pair listed)."""
+        """Bin ``positions`` [m], an (n, dim) float64 array, as system 0, and list the pairs
+        closer than ``reach``; returns the overflow count (0: every particle binned, every
+        pair listed)."""
+        if self._host_pos is None:
+            raise ValueError("cell list: build() is for a list made without a builder; an"
+                             " engine's list is built by its kernels (build_system).")
         pos = np.ascontiguousarray(positions, dtype=np.float64)
         n_max = self.n_max
         if pos.ndim != 2 or pos.shape[1] != self.dim or pos.shape[0] > n_max:
             raise ValueError(f"cell list: positions of shape {pos.shape} must be (n, {self.dim})"
                              f" with n <= n_max = {n_max}.")
         self._build(pos, pos.shape[0])
-        return int(self.overflow[None])
+        return int(self.overflow[0])
 
-    def pairs(self):
-        """The listed pairs (i, j), i < j, as an (n_pairs, 2) int array, in list order."""
-        n = int(self.n_pairs[None])
-        return np.stack([self.pair_p.to_numpy()[:n], self.pair_q.to_numpy()[:n]], axis=1)
+    def pairs(self, b: int = 0):
+        """System ``b``'s listed pairs (i, j), i < j, as an (n_pairs, 2) int array, in list
+        order."""
+        n = int(self.n_pairs[b])
+        return np.stack([self.pair_p.to_numpy()[b, :n], self.pair_q.to_numpy()[b, :n]], axis=1)

@@ -35,9 +35,11 @@ class FrameRecorder:
         if self._pos is None:
             shape = (c.n_frames, c.n_particles)
             # Memory maps: ~10x faster to fill than np.empty here (taichi_grains/io/buffers.py).
-            self._pos = frame_buffer((*shape, 2), self.dtype)
-            self._vel = frame_buffer((*shape, 2), self.dtype)
-            self._spin = frame_buffer(shape, self.dtype, zeros=True) if c.rough else None
+            self._pos = frame_buffer((*shape, c.dim), self.dtype)
+            self._vel = frame_buffer((*shape, c.dim), self.dtype)
+            # Spins: about +y in two dimensions, vectors in three.
+            spin_shape = shape if c.dim == 2 else (*shape, 3)
+            self._spin = frame_buffer(spin_shape, self.dtype, zeros=True) if c.rough else None
         m = len(position)
         self._pos[first:first + m] = position
         self._vel[first:first + m] = velocity

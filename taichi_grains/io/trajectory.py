@@ -31,10 +31,11 @@ class Trajectory:
     ----------
     time : (F,) float64
         Frame times [s]; frame k is at k / (M f).
-    position : (F, N, 2) float
-        Particle centres (x, z) in the lab frame [m]; x in [0, L_x).
-    velocity : (F, N, 2) float
-        Particle velocities (v_x, v_z) after the step that ends at the frame [m/s].
+    position : (F, N, 2) float, or (F, N, 3) in three dimensions
+        Particle centres (x, z), or (x, y, z) for a config with a ``depth``, in the lab frame
+        [m]; x in [0, L_x). The height z is always the last component (``z``).
+    velocity : (F, N, 2) or (F, N, 3) float
+        Particle velocities after the step that ends at the frame [m/s].
     container_z : (F,) float64
         Height of the container bottom, A sin(2 pi f t) [m]; the lid is at + L_z.
     config : SimulationConfig
@@ -43,10 +44,11 @@ class Trajectory:
         Resolved run values (time step, rest velocity, backend, counters, ...).
     final_position, final_velocity : (N, 2) float64 or None
         The engine state after the last step, at engine precision (frames may be stored as f32).
-    angular_velocity : (F, N) float
-        Spin about +y after the step that ends at the frame [rad/s] (right-handed x, y, z with
-        z up). Zeros (a read-only broadcast view, no memory) for smooth spheres.
-    final_angular_velocity : (N,) float64 or None
+    angular_velocity : (F, N) float, or (F, N, 3) in three dimensions
+        Spin about +y (a vector in three dimensions) after the step that ends at the frame
+        [rad/s] (right-handed x, y, z with z up). Zeros (a read-only broadcast view, no
+        memory) for smooth spheres.
+    final_angular_velocity : (N,) or (N, 3) float64 or None
         The engine's spins after the last step (rough spheres only).
     """
 
@@ -63,12 +65,15 @@ class Trajectory:
 
     def __post_init__(self):
         shape = self.position.shape[:2]
+        if self.position.ndim == 3 and self.position.shape[2] == 3:
+            shape = (*shape, 3)  # spin vectors
         if self.angular_velocity is None:
             self.angular_velocity = np.broadcast_to(np.zeros((), self.velocity.dtype), shape)
         elif self.angular_velocity.shape != shape:
             raise ValueError(f"Trajectory.angular_velocity has shape"
-                             f" {self.angular_velocity.shape}, but it must be (frames,"
-                             f" particles) = {shape} [rad/s].")
+                             f" {self.angular_velocity.shape}, but it must be {shape}"
+                             " (frames, particles, and 3 components in three dimensions)"
+                             " [rad/s].")
 
     @property
     def spins(self) -> bool:
@@ -82,6 +87,16 @@ class Trajectory:
     @property
     def n_particles(self) -> int:
         return int(self.position.shape[1])
+
+    @property
+    def dim(self) -> int:
+        """Space dimensions of the positions: 2 (x, z) or 3 (x, y, z)."""
+        return int(self.position.shape[2])
+
+    @property
+    def z(self) -> np.ndarray:
+        """Heights z of every particle per frame, (F, N) [m] (lab frame)."""
+        return self.position[..., -1]
 
     @property
     def container_velocity(self) -> np.ndarray:
@@ -102,7 +117,8 @@ class Trajectory:
     def rotational_energy(self) -> np.ndarray:
         """Total rotational energy per frame, (I/2) sum omega^2 with I = q m (d/2)^2 [J]."""
         w = np.asarray(self.angular_velocity, dtype=np.float64)
-        return 0.5 * self.config.moment_of_inertia * np.sum(w * w, axis=1)
+        return 0.5 * self.config.moment_of_inertia * np.sum(
+            w * w, axis=tuple(range(1, w.ndim)))
 
     def save(self, path: str | os.PathLike) -> None:
         """Write the trajectory atomically, with its config and metadata embedded.

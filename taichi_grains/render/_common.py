@@ -51,6 +51,8 @@ def scene_of(source, container_z=None, time=None, config: SimulationConfig | Non
     if isinstance(source, Trajectory):
         config = source.config
         position, container_z, time = source.position, source.container_z, source.time
+        if position.shape[2] == 3:
+            position = position[..., ::2]  # spheres: the side view, (x, z)
     else:
         position = np.asarray(source)
         if position.ndim == 2:

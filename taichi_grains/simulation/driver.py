@@ -60,7 +60,9 @@ def _ensure_init():
 def geometry_key(c: SimulationConfig):
     # Everything compiled into a kernel: rough spheres get their own (spin) kernel, so the
     # smooth kernel stays exactly what it was.
-    return (c.diameter, c.width, c.height, c.periodic_z, c.precision, c.rough)
+    # A third dimension (depth, periodic_y) is another engine; the 2D key stays what it was.
+    key = (c.diameter, c.width, c.height, c.periodic_z, c.precision, c.rough)
+    return key if c.depth is None else key + (c.depth, c.periodic_y)
 
 
 def clear_engines():
@@ -86,7 +88,14 @@ def _borrowed_engine(key, n_systems: int, n_max: int, chunk: int, record_dtype):
         for k in [k for k in _engines if k[0] != backend.generation()]:
             del _engines[k]  # Taichi was re-initialised: those fields are gone
         engine = _engines.pop(full, None)
-    if engine is None:
+    if engine is None and len(key) == 8:
+        from ..engine.spheres import SphereEngine
+
+        engine = SphereEngine(n_systems, n_max, diameter=key[0], width=key[1], depth=key[6],
+                              height=key[2], periodic_y=key[7], periodic_z=key[3],
+                              precision=key[4], chunk_frames=chunk, record_dtype=record_dtype,
+                              rough=key[5])
+    elif engine is None:
         engine = BatchEngine(n_systems, n_max, diameter=key[0], width=key[1], height=key[2],
                              periodic_z=key[3], precision=key[4], chunk_frames=chunk,
                              record_dtype=record_dtype, rough=key[5])
@@ -114,8 +123,8 @@ def _system_parameters(c: SimulationConfig, pos, vel, spin=None, start: int = 0,
     return {
         "n": c.n_particles, "position": pos, "velocity": vel, "frames": c.n_frames - 1,
         "start_step": start, "checkpoint": checkpoint,
-        "angular_velocity": (np.zeros(c.n_particles) if spin is None else spin) if c.rough
-        else None,
+        "angular_velocity": ((np.zeros((c.n_particles,) if c.dim == 2 else (c.n_particles, 3))
+                              if spin is None else spin) if c.rough else None),
         "mu": pair_f.mu if pair_f else 0.0, "beta0": pair_f.beta0 if pair_f else -1.0,
         "wall_mu": wall_f.mu if wall_f else 0.0,
         "wall_beta0": wall_f.beta0 if wall_f else -1.0, "inertia_q": c.inertia_factor,
@@ -162,6 +171,16 @@ def _status_error(c: SimulationConfig, code: int, particle: int, value: float, t
                 f" step), or use a smaller dt (0.025 d per step at the fastest initial speed) in"
                 f" SimulationConfig.dt. More n_sweeps (now {c.n_sweeps}) only reflects it once"
                 " more per step and is no fix.")
+    elif code == STATUS_PAIR_OVERFLOW and c.dim == 3:
+        from ..engine.spheres import CELL_CAPACITY, PAIRS_PER_SPHERE
+
+        msg += (f" ({value:.0f} spheres or pairs did not fit: a cell of the cell list holds at"
+                f" most CELL_CAPACITY = {CELL_CAPACITY} spheres and the pair list"
+                f" PAIRS_PER_SPHERE = {PAIRS_PER_SPHERE} pairs per sphere, constants, not"
+                " settings). Non-overlapping spheres need far less, so spheres overlap by a"
+                " large fraction of d: the state broke down. Keep InitialState.velocity below"
+                f" {DEFAULT_STEP_FRACTION * c.diameter / c.time_step:.3g} m/s (0.025 d per step"
+                f" at dt = {c.time_step:.4g} s), or use a smaller dt in SimulationConfig.dt.")
     elif code == STATUS_PAIR_OVERFLOW:
         capacity = PAIRS_PER_PARTICLE * c.n_particles
         msg += (f" ({value:.0f} pairs closer than (1 + SKIN) d = {1 + SKIN:g} d; the capacity is"
@@ -223,7 +242,7 @@ def stream(configs: Sequence[SimulationConfig], on_chunk: Callable, *,
         states = [all_states[k] for k in members]
         n_max = max(c.n_particles for c in members_cfg)
         item = np.dtype(record_dtype).itemsize
-        per_frame = len(members) * n_max * 4 * item
+        per_frame = len(members) * n_max * 2 * members_cfg[0].dim * item
         longest = max(c.n_frames for c in members_cfg) - 1
         # The frame buffer is a kernel argument, so any chunk length runs on the same kernel.
         chunk = int(max(1, min(longest, CHUNK_BUFFER_BYTES // per_frame, MAX_CHUNK_FRAMES)))

@@ -15,6 +15,7 @@ from scipy.spatial import cKDTree
 from ..capacity import PLACEMENT_GAP, RANDOM_PLACEMENT_LIMIT, capacity_error, lattice_rows
 from ..config import SimulationConfig
 from ..errors import ConfigError
+from . import placement_3d
 
 # The capacity rule (also checked by SimulationConfig at construction) lives in capacity.py.
 __all__ = ["PLACEMENT_GAP", "RANDOM_PLACEMENT_LIMIT", "InitialState", "initial_spin",
@@ -28,14 +29,14 @@ class InitialState:
 
     Parameters
     ----------
-    position : (N, 2) array
-        Particle centres (x, z) [m].
-    velocity : (N, 2) array or None
+    position : (N, 2) array, or (N, 3) in three dimensions
+        Particle centres (x, z), or (x, y, z) for a config with a ``depth`` [m].
+    velocity : (N, 2) or (N, 3) array or None
         Velocities [m/s]; None means at rest.
-    angular_velocity : (N,) array or None
-        Spins about +y [rad/s] (right-handed x, y, z with z up: omega > 0 turns z into x);
-        None means no spin. Non-zero spins need rough spheres (``SimulationConfig.friction``
-        or ``wall_friction``).
+    angular_velocity : (N,) array, (N, 3) in three dimensions, or None
+        Spins about +y [rad/s] (right-handed x, y, z with z up: omega > 0 turns z into x),
+        or spin vectors in three dimensions; None means no spin. Non-zero spins need rough
+        spheres (``SimulationConfig.friction`` or ``wall_friction``).
     time : float
         Time of this state [s]: the run continues from it, with the container at
         z_c = A sin(2 pi f time) (positions are lab frame at that time). A multiple of the
@@ -72,8 +73,11 @@ class InitialState:
 
 
 def random_positions(config: SimulationConfig) -> np.ndarray:
-    """Non-overlapping random sequential placement from ``config.seed`` -> (N, 2) [m]."""
+    """Non-overlapping random sequential placement from ``config.seed`` -> (N, 2) [m]
+    ((N, 3) in three dimensions: ``placement_3d``)."""
     c = config
+    if c.dim == 3:
+        return placement_3d.random_positions(c)
     message = capacity_error(c.n_particles, c.diameter, c.width, c.height, "random")
     if message:
         raise ConfigError(message)
@@ -131,8 +135,11 @@ def random_positions(config: SimulationConfig) -> np.ndarray:
 
 
 def lattice_positions(config: SimulationConfig) -> np.ndarray:
-    """Triangular rows from the bottom, jittered by ``config.seed`` -> (N, 2) [m]."""
+    """Triangular rows from the bottom, jittered by ``config.seed`` -> (N, 2) [m] ((N, 3) in
+    three dimensions: ``placement_3d``)."""
     c = config
+    if c.dim == 3:
+        return placement_3d.lattice_positions(c)
     d = c.diameter
     gap = PLACEMENT_GAP * d
     message = capacity_error(c.n_particles, d, c.width, c.height, "lattice")
@@ -165,7 +172,7 @@ def start_step(config: SimulationConfig, given: InitialState | None = None) -> i
                           " comes from.")
     cp = given.checkpoint
     if cp is not None:
-        check_checkpoint(config, cp)
+        (placement_3d.check_checkpoint if config.dim == 3 else check_checkpoint)(config, cp)
     if cp is not None and int(cp["step"]) != k:
         raise ConfigError(f"InitialState.checkpoint is at step {cp['step']} but time"
                           f" {t:.9g} s is step {k} at dt = {config.time_step:.9g} s: the"
@@ -248,7 +255,10 @@ def initial_state(config: SimulationConfig, given: InitialState | None = None):
 
 
 def initial_spin(config: SimulationConfig, given: InitialState | None = None) -> np.ndarray:
-    """Angular velocities at t = 0, (N,) [rad/s]: zeros, or the user's, checked."""
+    """Angular velocities at t = 0, (N,) [rad/s] ((N, 3) in three dimensions): zeros, or the
+    user's, checked."""
+    if config.dim == 3:
+        return placement_3d.initial_spin(config, given)
     n = config.n_particles
     if given is None or given.angular_velocity is None:
         return np.zeros(n)
@@ -270,6 +280,8 @@ def initial_spin(config: SimulationConfig, given: InitialState | None = None) ->
 def validate_initial_state(config: SimulationConfig, given: InitialState):
     """Check a user-given state: shape, finite, inside the container, no overlapping pair."""
     c = config
+    if c.dim == 3:
+        return placement_3d.validate_initial_state(c, given)
     n = c.n_particles
     pos = np.asarray(given.position, dtype=np.float64)
     vel = np.zeros_like(pos) if given.velocity is None else np.asarray(given.velocity,

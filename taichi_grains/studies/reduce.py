@@ -128,7 +128,7 @@ def run_batch(configs: Sequence, transient: float | None = None,
     def reduce(k, first, pos, vel):
         c = configs[k]
         m = len(pos)
-        zcm[k][first:first + m] = pos[:, :, 1].mean(axis=1, dtype=np.float64)
+        zcm[k][first:first + m] = pos[:, :, -1].mean(axis=1, dtype=np.float64)  # z: last
         if c.peak_velocity > 0:
             tt[k][first:first + m] = rescaled_temperature(vel, pos[:, :, 0], c.width,
                                                           c.peak_velocity, n_compartments)

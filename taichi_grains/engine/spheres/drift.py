@@ -1,0 +1,65 @@
+"""The ballistic drift of every sphere over one step, and the contact list's rebuild test.
+
+Between impacts a sphere flies on its exact parabola (docs/model.md#time-step):
+
+    r(t + dt) = r(t) + v dt - g dt^2 / 2 z,     v_z(t + dt) = v_z(t) - g dt,
+
+wrapped into the box along the periodic axes. The pass also measures how far each sphere has
+come since the last build of the contact list (minimum image), for the rebuild test
+(docs/model.md#contact-list-in-three-dimensions): the list holds every pair closer than
+(1 + SKIN) d at its build, so a pair not listed can touch only after the two spheres together
+moved SKIN d. With delta the largest displacement since the build, the list is rebuilt once
+
+    2 (delta + CORRECTION_MARGIN) > SKIN d,
+
+where CORRECTION_MARGIN bounds what the overlap corrections of the coming step can move a
+sphere (a back-off replays at most one step of relative motion, which the config keeps below
+0.1 d; residual pushes are round-off sized).
+"""
+
+
+import taichi as ti
+
+from ..neighbours import SKIN
+
+CORRECTION_MARGIN = 0.1  # [d]
+
+
+@ti.data_oriented
+class Drift:
+    """The drift of one engine's systems (``state``: ``SphereState``; ``geometry``:
+    ``CellGeometry``)."""
+
+    def __init__(self, state, geometry):
+        self.s = state
+        self.g = geometry
+        half = 0.5 * SKIN * geometry.d - CORRECTION_MARGIN * geometry.d
+        self.rebuild2 = half * half  # [m^2]
+
+    @ti.func
+    def advance(self, b, n, dt, g):
+        """Drift system ``b``'s ``n`` spheres by ``dt`` [s] under gravity ``g`` [m/s^2];
+        returns whether the contact list must be rebuilt."""
+        s = self.s
+        real = s.real
+        fall = 0.5 * g * dt * dt
+        moved2 = 0.0
+        for i in range(n):
+            r = ti.cast(s.pos[b, i], ti.f64)
+            v = ti.cast(s.vel[b, i], ti.f64)
+            r += v * dt
+            r[2] -= fall
+            v[2] -= g * dt
+            r = self.g.wrap(r)
+            s.pos[b, i] = ti.cast(r, real)
+            s.vel[b, i][2] = ti.cast(v[2], real)
+            dr = self.g.min_image(r - s.build_pos[b, i])
+            moved2 = ti.max(moved2, dr.dot(dr))
+        return moved2 > self.rebuild2
+
+    @ti.func
+    def mark_built(self, b, n):
+        """The positions of a build, from which the next displacements are measured."""
+        s = self.s
+        for i in range(n):
+            s.build_pos[b, i] = ti.cast(s.pos[b, i], ti.f64)

@@ -1,0 +1,160 @@
+"""``SphereEngine``: B independent systems of spheres in three dimensions, one fused kernel.
+
+The host API is that of the two-dimensional ``BatchEngine`` (engine/batch.py), so the driver
+runs either: ``load``, ``advance``, ``frames``, ``state``, ``checkpoint``, ``status_info``,
+``counter_values``, ``free``. Frames and states have three components (x, y, z). The modules
+it composes:
+
+=====================  ==========================================================
+``geometry.py``        the cell L_x x depth x L_z, its wraps and minimum image
+``state.py``           the fields; load, checkpoint, restore
+``drift.py``           the ballistic drift and the contact list's rebuild test
+``pair_sweep.py``      the Gauss-Seidel sweep over the cell list's pairs
+``walls.py``           bottom, lid, front and back impacts
+``checks.py``          NaN, escape, too-fast checks
+``step.py``            the fused step and the kernels
+=====================  ==========================================================
+
+The physics that is the same as in two dimensions is the same source: the binary impulses
+(engine/pair_impulse.py), the restitution laws (engine/laws.py), the Coulomb bound
+(engine/friction.py), the wall contact time, replay and rough rule (engine/walls.py) and the
+cell list (engine/cell_list.py).
+"""
+
+
+import numpy as np
+import taichi as ti
+
+from ..neighbours import SKIN
+from .checks import SphereChecks
+from .drift import Drift
+from .geometry import CellGeometry
+from .pair_sweep import SpherePairSweep
+from .state import SphereState
+from .step import SphereStepper
+from .walls import SphereWalls
+
+# Spheres of diameter d that do not overlap: at most 12 touch one, and within (1 + SKIN) d
+# = 1.5 d about 30 centres fit around one (15 pairs per sphere); the capacity leaves room.
+PAIRS_PER_SPHERE = 24
+# A cell is at least 1.5 d wide: non-overlapping spheres fill at most 0.74 of its volume,
+# 1.5^3 / (pi / 6) x 0.74 = 4.8 centres; 32 leaves room for transient overlaps.
+CELL_CAPACITY = 32
+
+
+class SphereEngine:
+    """Fields and the fused kernel for ``n_systems`` sphere systems sharing one cell.
+
+    Parameters
+    ----------
+    n_systems, max_particles : int
+        Systems in the batch, and the largest N among them.
+    diameter, width, depth, height : float
+        d [m], L_x [m], L_y [m], L_z [m] (compiled in).
+    periodic_y, periodic_z : bool
+        y periodic instead of front and back walls; z periodic with no container (compiled in).
+    precision : str
+        ``"f64"`` or ``"f32"`` storage of positions, velocities and spins.
+    chunk_frames : int
+        Initial length of the frame buffer [frames] (it grows on demand).
+    record_dtype : numpy dtype
+        Precision of the recorded frames.
+    rough : bool
+        Compile in spin and friction.
+    """
+
+    dim = 3
+
+    def __init__(self, n_systems: int, max_particles: int, *, diameter: float, width: float,
+                 depth: float, height: float, periodic_y: bool, periodic_z: bool,
+                 precision: str, chunk_frames: int = 64, record_dtype=np.float32,
+                 rough: bool = False):
+        self.B = int(n_systems)
+        self.NM = int(max_particles)
+        self.K = int(chunk_frames)
+        self.rough = bool(rough)
+        self.geometry = CellGeometry(diameter, width, depth, height, periodic_y, periodic_z)
+        self.real = ti.f64 if precision == "f64" else ti.f32
+        self.record_dtype = np.dtype(record_dtype)
+        g = self.geometry
+        s = SphereState(self.B, self.NM, g, real=self.real, rough=self.rough,
+                        reach=(1.0 + SKIN) * g.d, cell_capacity=CELL_CAPACITY,
+                        pairs_per_particle=PAIRS_PER_SPHERE)
+        self.state_fields = s
+        self._allocate_frames()
+        self._stepper = SphereStepper(
+            state=s, geometry=g, drift=Drift(s, g), pair_sweep=SpherePairSweep(s, g),
+            walls=SphereWalls(s, g), checks=SphereChecks(s, g),
+            record=ti.f32 if self.record_dtype == np.float32 else ti.f64)
+
+    def _allocate_frames(self):
+        B, K, NM = self.B, self.K, self.NM
+        self._frames = np.zeros((B, K, 2, NM, 3), dtype=self.record_dtype)
+        self._spin_frames = np.zeros((B, K, NM, 3) if self.rough else (1, 1, 1, 3),
+                                     dtype=self.record_dtype)
+
+    @property
+    def status(self):
+        return self.state_fields.status
+
+    @property
+    def frames_left(self):
+        return self.state_fields.frames_left
+
+    def load(self, systems: list[dict]):
+        """Set per-system state and parameters from dictionaries (the driver's)."""
+        self.state_fields.load(systems)
+
+    def checkpoint(self) -> list[dict]:
+        """Per system, the bookkeeping that continues a run exactly (plain lists)."""
+        return self.state_fields.checkpoint()
+
+    def advance(self, n_frames: int) -> np.ndarray:
+        """Advance every system by up to ``n_frames`` frames; frames done per system."""
+        n_frames = int(n_frames)
+        if n_frames < 1:
+            raise ValueError(f"n_frames = {n_frames} is invalid: it must be >= 1")
+        if n_frames > self.K:
+            self.K = n_frames
+            self._allocate_frames()
+        self._stepper.advance(n_frames, self._frames, self._spin_frames)
+        return self.state_fields.frames_done.to_numpy()
+
+    def release_frames(self):
+        """Drop the frame buffer until the next run."""
+        self.K = 0
+        self._allocate_frames()
+
+    def frames(self):
+        """Frames of the last ``advance``: position and velocity (B, K, NM, 3) and spin
+        (B, K, NM, 3) or None; read-only views valid until the next ``advance``."""
+        pos, vel = self._frames[:, :, 0], self._frames[:, :, 1]
+        spin = self._spin_frames[:, :self.K] if self.rough else None
+        for view in (pos, vel, spin):
+            if view is not None:
+                view.flags.writeable = False
+        return pos, vel, spin
+
+    def state(self):
+        """Position (B, NM, 3) [m], velocity (B, NM, 3) [m/s], spin (B, NM, 3) [rad/s] at each
+        system's present step, float64."""
+        return self.state_fields.present()
+
+    def neighbour_pairs(self, b: int) -> np.ndarray:
+        """Rebuild the lists now and return system ``b``'s listed pairs, (P, 2) int."""
+        self._stepper.rebuild_lists()
+        return self.state_fields.cells.pairs(b)
+
+    def status_info(self):
+        """Per system: status code, failing particle, value, and step count."""
+        s = self.state_fields
+        return (s.status.to_numpy(), s.status_particle.to_numpy(), s.status_value.to_numpy(),
+                s.step_count.to_numpy())
+
+    def counter_values(self) -> list[dict]:
+        """Per system, every counter by name."""
+        return self.state_fields.counter_values()
+
+    def free(self):
+        """Release the fields."""
+        self.state_fields.free()

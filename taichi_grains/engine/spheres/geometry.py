@@ -1,0 +1,56 @@
+"""The three-dimensional cell: L_x x depth x L_z, periodic in x, walls or periodic in y and z.
+
+Spheres of diameter d move in a box periodic in x (L_x), between a front and a back wall at
+y = 0 and y = depth (or periodic in y with ``periodic_y``), and between the bottom z_c(t)
+and the lid z_c(t) + L_z that move together as in two dimensions (engine/geometry.py; with
+``periodic_z`` there is no container, for the gas checks);
+docs/model.md#spheres-in-three-dimensions.
+
+Sizes are compile-time constants of the kernels, as in the 2D engine.
+"""
+
+
+import taichi as ti
+
+from ..geometry import min_image, wrap
+
+
+@ti.data_oriented
+class CellGeometry:
+    """Compile-time geometry: d [m], L_x [m], depth L_y [m], L_z [m], ``periodic_y``,
+    ``periodic_z``; positions are (x, y, z)."""
+
+    dim = 3
+
+    def __init__(self, diameter: float, width: float, depth: float, height: float,
+                 periodic_y: bool, periodic_z: bool):
+        self.d = float(diameter)
+        self.r = 0.5 * self.d
+        self.Lx = float(width)
+        self.Ly = float(depth)
+        self.Lz = float(height)
+        self.periodic_y = bool(periodic_y)
+        self.periodic_z = bool(periodic_z)
+        self.lengths = (self.Lx, self.Ly, self.Lz)
+        self.periodic = (True, self.periodic_y, self.periodic_z)
+
+    @ti.func
+    def wrap(self, p):
+        """``p`` [m] back into the box along its periodic axes (a step moves far less than one
+        period)."""
+        p[0] = wrap(p[0], self.Lx)
+        if ti.static(self.periodic_y):
+            p[1] = wrap(p[1], self.Ly)
+        if ti.static(self.periodic_z):
+            p[2] = wrap(p[2], self.Lz)
+        return p
+
+    @ti.func
+    def min_image(self, dr):
+        """The minimum-image separation [m] of a difference ``dr`` [m]."""
+        dr[0] = min_image(dr[0], self.Lx)
+        if ti.static(self.periodic_y):
+            dr[1] = min_image(dr[1], self.Ly)
+        if ti.static(self.periodic_z):
+            dr[2] = min_image(dr[2], self.Lz)
+        return dr

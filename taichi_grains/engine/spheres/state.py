@@ -1,0 +1,201 @@
+"""The per-system state of a batch of sphere systems: fields, load, checkpoint, restore.
+
+``SphereState`` owns every Taichi field of ``n_systems`` systems of up to ``max_particles``
+spheres: positions r = (x, y, z) [m], velocities v [m/s], spins w [rad/s] (3-vectors; rough
+engines only), the positions at the last contact-list build (for the rebuild test), the
+parameters (the same ``params.SystemParams`` as in two dimensions), the counters (the same
+``Counter`` columns) and the status. The cell list (engine/cell_list.py) lives in the same
+tree of fields. Only this module moves fields to and from NumPy.
+"""
+
+
+import numpy as np
+import taichi as ti
+
+from .. import params as params_module
+from ..cell_list import CellList
+from ..checks import STATUS_OK
+from ..geometry import container_z
+from ..state import COUNTER_NAMES
+
+# The bookkeeping besides r, v, w that the next step depends on, restored bit for bit: the
+# step count, the positions at the last build and the pair list in its order.
+CHECKPOINT_KEYS = ("step", "built", "build_position", "pair_p", "pair_q")
+
+
+@ti.data_oriented
+class SphereState:
+    """Fields of ``n_systems`` systems with up to ``max_particles`` spheres each in
+    ``geometry`` (``CellGeometry``); ``real`` is the storage precision of r, v and w (all
+    arithmetic is f64); ``reach`` [m] the cell list's pair distance."""
+
+    def __init__(self, n_systems: int, max_particles: int, geometry, *, real, rough: bool,
+                 reach: float, cell_capacity: int, pairs_per_particle: int):
+        self.B = int(n_systems)
+        self.NM = int(max_particles)
+        self.real = real
+        self.rough = bool(rough)
+        self._fb = ti.FieldsBuilder()
+        B, NM, fb = self.B, self.NM, self._fb
+
+        def vectors(dtype):
+            f = ti.Vector.field(3, dtype)
+            fb.dense(ti.ij, (B, NM)).place(f)
+            return f
+
+        def per_system(dtype, width=None):
+            f = ti.field(dtype)
+            fb.dense(ti.i if width is None else ti.ij, B if width is None else (B, width)).place(f)
+            return f
+
+        self.pos = vectors(real)
+        self.vel = vectors(real)
+        self.spin = vectors(real) if self.rough else None
+        self.build_pos = vectors(ti.f64)  # r at the last build [m], for the rebuild test
+        self.cells = CellList(NM, geometry.lengths, geometry.periodic, reach,
+                              cell_capacity=cell_capacity,
+                              max_pairs=pairs_per_particle * NM, n_systems=B, builder=fb)
+        self.params = params_module.SystemParams.field()
+        fb.dense(ti.i, B).place(self.params)
+        self.counters = per_system(ti.f64, len(COUNTER_NAMES))
+        self.step_count = per_system(ti.i64)
+        self.built = per_system(ti.i32)  # 0: build on the next step
+        self.status = per_system(ti.i32)
+        self.status_particle = per_system(ti.i32)
+        self.status_value = per_system(ti.f64)
+        self.frames_left = per_system(ti.i32)
+        self.frames_done = per_system(ti.i32)
+        self._snode_tree = fb.finalize()
+
+    @ti.func
+    def bump(self, b, k, v):
+        """Add ``v`` to counter ``k`` of system ``b`` (no atomic: one thread per system)."""
+        self.counters[b, k] = self.counters[b, k] + v
+
+    @ti.func
+    def bottom_now(self, geometry, b):
+        """The container bottom z_c [m] of system ``b`` at its present step (0 if z is
+        periodic)."""
+        zw = 0.0
+        if ti.static(not geometry.periodic_z):
+            t = ti.cast(self.step_count[b], ti.f64) * self.params[b].dt
+            zw = container_z(self.params[b].amplitude, self.params[b].omega, t)
+        return zw
+
+    @ti.kernel
+    def _store_params(self, floats: ti.types.ndarray(), ints: ti.types.ndarray()):
+        for b in range(self.B):
+            for k in ti.static(range(len(params_module.FLOAT_MEMBERS))):
+                ti.static(params_module.member(self.params,
+                                               params_module.FLOAT_MEMBERS[k][0]))[b] = floats[b, k]
+            for k in ti.static(range(len(params_module.INT_MEMBERS))):
+                ti.static(params_module.member(self.params,
+                                               params_module.INT_MEMBERS[k][0]))[b] = ints[b, k]
+
+    # ------------------------------------------------------------------ host side
+    def load(self, systems: list[dict]):
+        """Set per-system state and parameters from host dicts (``SphereEngine.load``):
+        ``position`` and ``velocity`` (n, 3), ``angular_velocity`` (n, 3) or None."""
+        B, NM = self.B, self.NM
+        pos = np.zeros((B, NM, 3))
+        vel = np.zeros((B, NM, 3))
+        spin = np.zeros((B, NM, 3))
+        frames = np.zeros(B, dtype=np.int32)
+        for b, s in enumerate(systems):
+            n = s["n"]
+            pos[b, :n] = s["position"]
+            vel[b, :n] = s["velocity"]
+            if s.get("angular_velocity") is not None:
+                if not self.rough:
+                    raise ValueError("a smooth engine (rough=False) cannot take spins")
+                spin[b, :n] = s["angular_velocity"]
+            frames[b] = s["frames"]
+        np_real = np.float64 if self.real == ti.f64 else np.float32
+        self.pos.from_numpy(pos.astype(np_real))
+        self.vel.from_numpy(vel.astype(np_real))
+        if self.rough:
+            self.spin.from_numpy(spin.astype(np_real))
+        self._store_params(*params_module.pack(systems, B))
+        self.counters.fill(0.0)
+        start = np.array([s.get("start_step", 0) for s in systems] + [0] * (B - len(systems)),
+                         dtype=np.int64)
+        self.step_count.from_numpy(start)
+        self.built.fill(0)
+        self.status.fill(STATUS_OK)
+        self.status_particle.fill(-1)
+        self.status_value.fill(0.0)
+        self.frames_left.from_numpy(frames)
+        self.frames_done.fill(0)
+        self.restore([s.get("checkpoint") for s in systems])
+
+    def n_particles(self) -> np.ndarray:
+        """Particles per system (B,)."""
+        return self.params.n.to_numpy()
+
+    def checkpoint(self) -> list[dict]:
+        """Per system, the bookkeeping that continues a run exactly (plain lists)."""
+        n = self.n_particles()
+        step = self.step_count.to_numpy()
+        built = self.built.to_numpy()
+        build_pos = self.build_pos.to_numpy()
+        m = self.cells.n_pairs.to_numpy()
+        pp, pq = self.cells.pair_p.to_numpy(), self.cells.pair_q.to_numpy()
+        out = []
+        for b in range(self.B):
+            k = int(m[b]) if built[b] else 0
+            out.append({"step": int(step[b]), "built": bool(built[b]),
+                        "build_position": build_pos[b, :n[b]].tolist(),
+                        "pair_p": pp[b, :k].tolist(), "pair_q": pq[b, :k].tolist()})
+        return out
+
+    def restore(self, checkpoints: list) -> None:
+        """Put back the bookkeeping of ``checkpoint()`` (None entries: a fresh start)."""
+        if not any(cp is not None for cp in checkpoints):
+            return
+        step = self.step_count.to_numpy()
+        built = self.built.to_numpy()
+        build_pos = self.build_pos.to_numpy()
+        m = self.cells.n_pairs.to_numpy()
+        pp, pq = self.cells.pair_p.to_numpy(), self.cells.pair_q.to_numpy()
+        for b, cp in enumerate(checkpoints):
+            if cp is None:
+                continue
+            missing = [k for k in CHECKPOINT_KEYS if k not in cp]
+            if missing:
+                raise ValueError(f"checkpoint of system {b} lacks {missing}: it was written by"
+                                 " another engine (two-dimensional, or another revision); start"
+                                 " the run afresh")
+            step[b] = cp["step"]
+            built[b] = int(bool(cp["built"]))
+            values = np.asarray(cp["build_position"], dtype=np.float64).reshape(-1, 3)
+            build_pos[b, :len(values)] = values
+            k = len(cp["pair_p"])
+            m[b] = k
+            pp[b, :k] = cp["pair_p"]
+            pq[b, :k] = cp["pair_q"]
+        self.step_count.from_numpy(step)
+        self.built.from_numpy(built)
+        self.build_pos.from_numpy(build_pos)
+        self.cells.n_pairs.from_numpy(m)
+        self.cells.pair_p.from_numpy(pp)
+        self.cells.pair_q.from_numpy(pq)
+
+    def present(self):
+        """Position (B, NM, 3) [m], velocity (B, NM, 3) [m/s], spin (B, NM, 3) [rad/s]
+        (zeros for a smooth engine), float64."""
+        spin = (self.spin.to_numpy().astype(np.float64) if self.rough
+                else np.zeros((self.B, self.NM, 3)))
+        return (self.pos.to_numpy().astype(np.float64), self.vel.to_numpy().astype(np.float64),
+                spin)
+
+    def counter_values(self) -> list[dict]:
+        """Per system, every counter by name (``COUNTER_NAMES``)."""
+        c = self.counters.to_numpy()
+        return [{name: float(c[b, k]) for k, name in enumerate(COUNTER_NAMES)}
+                for b in range(self.B)]
+
+    def free(self):
+        """Release the fields (kernels that use them become unusable)."""
+        if self._snode_tree is not None:
+            self._snode_tree.destroy()
+            self._snode_tree = None

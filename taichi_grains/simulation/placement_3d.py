@@ -1,0 +1,212 @@
+"""Initial states of spheres in three dimensions: placement from a seed and validation.
+
+Host side, NumPy only; ``simulation.placement`` dispatches here for a config with a ``depth``.
+Positions (x, y, z) are in the lab frame at t = 0, with the bottom at z = 0, the front and back
+walls at y = 0 and y = depth (docs/model.md#spheres-in-three-dimensions).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from ..capacity import PLACEMENT_GAP, capacity_error, depth_planes, lattice_rows
+from ..errors import ConfigError
+
+
+def _centre_ranges(c):
+    """Per axis (lo, hi) of the centres [m]: walls keep them a radius (and a gap) inside."""
+    r = c.radius * (1 + 2 * PLACEMENT_GAP)
+    y = (0.0, c.depth) if c.periodic_y else (min(r, 0.5 * c.depth), max(c.depth - r,
+                                                                        0.5 * c.depth))
+    z = (0.0, c.height) if c.periodic_z else (r, c.height - r)
+    return (0.0, c.width), y, z
+
+
+def random_positions(c) -> np.ndarray:
+    """Non-overlapping random sequential placement of spheres from ``c.seed`` -> (N, 3) [m]."""
+    message = capacity_error(c.n_particles, c.diameter, c.width, c.height, "random",
+                             depth=c.depth, periodic_y=c.periodic_y, periodic_z=c.periodic_z)
+    if message:
+        raise ConfigError(message)
+    rng = np.random.default_rng(c.seed)
+    d = c.diameter * (1.0 + PLACEMENT_GAP)
+    lengths = np.array([c.width, c.depth, c.height])
+    periodic = np.array([True, c.periodic_y, c.periodic_z])
+    ranges = _centre_ranges(c)
+    lo = np.array([a for a, _ in ranges])
+    span = np.array([b - a for a, b in ranges])
+    shape = np.maximum(1, (lengths // d).astype(int))
+    cell = lengths / shape
+    grid: dict[tuple, list[int]] = {}
+    pos = np.empty((c.n_particles, 3))
+    block = rng.random((4096, 3))
+    used = 0
+    offsets = [(i, j, k) for i in (-1, 0, 1) for j in (-1, 0, 1) for k in (-1, 0, 1)]
+    for i in range(c.n_particles):
+        for _attempt in range(200_000):
+            if used == len(block):
+                block = rng.random((4096, 3))
+                used = 0
+            p = lo + block[used] * span
+            used += 1
+            key = np.minimum((p // cell).astype(int), shape - 1)
+            ok = True
+            for off in offsets:
+                nb = key + off
+                nb = np.where(periodic, nb % shape, nb)
+                for j in grid.get(tuple(nb), ()):
+                    dr = p - pos[j]
+                    dr = np.where(periodic, dr - lengths * np.round(dr / lengths), dr)
+                    if dr @ dr < d * d:
+                        ok = False
+                        break
+                if not ok:
+                    break
+            if ok:
+                pos[i] = p
+                grid.setdefault(tuple(key), []).append(i)
+                break
+        else:
+            raise ConfigError(
+                f"SimulationConfig.n_particles = {c.n_particles} did not fit by random placement"
+                f" (placed {i}; volume fraction {c.volume_fraction:.3f}). Use"
+                " placement='lattice', fewer particles, or a larger cell.")
+    return pos
+
+
+def lattice_positions(c) -> np.ndarray:
+    """The two-dimensional triangular rows from the bottom in planes across the depth, bottom
+    rows of every plane first, jittered in x by ``c.seed`` -> (N, 3) [m]."""
+    d = c.diameter
+    gap = PLACEMENT_GAP * d
+    message = capacity_error(c.n_particles, d, c.width, c.height, "lattice", depth=c.depth,
+                             periodic_y=c.periodic_y, periodic_z=c.periodic_z)
+    if message:
+        raise ConfigError(message)
+    per_row, _, spacing, row_h, z0 = lattice_rows(d, c.width, c.height)
+    n_y, y_spacing, y0 = depth_planes(d, c.depth, c.periodic_y)
+    rng = np.random.default_rng(c.seed)
+    k = np.arange(c.n_particles)
+    row, plane, col = k // (per_row * n_y), (k // per_row) % n_y, k % per_row
+    jitter = (rng.random(c.n_particles) - 0.5) * 0.5 * (spacing - d - gap)
+    x = (col + 0.5 * ((row + plane) % 2) + 0.25) * spacing + jitter
+    return np.column_stack([np.mod(x, c.width), y0 + plane * y_spacing, z0 + row * row_h])
+
+
+def validate_initial_state(c, given):
+    """Check a user-given state of spheres: shape (N, 3), finite, inside the cell, no overlap."""
+    n = c.n_particles
+    pos = np.asarray(given.position, dtype=np.float64)
+    vel = np.zeros_like(pos) if given.velocity is None else np.asarray(given.velocity,
+                                                                        dtype=np.float64)
+    for name, arr, unit in (("position", pos, "m"), ("velocity", vel, "m/s")):
+        if arr.shape != (n, 3):
+            raise ConfigError(f"InitialState.{name} has shape {arr.shape}, but it must be"
+                              f" (n_particles, 3) = ({n}, 3) [{unit}] for spheres in three"
+                              " dimensions (SimulationConfig.depth is set).")
+        if not np.all(np.isfinite(arr)):
+            bad = int(np.argwhere(~np.isfinite(arr))[0, 0])
+            raise ConfigError(f"InitialState.{name}[{bad}] = {arr[bad].tolist()} is not finite"
+                              f" [{unit}]: every value must be a finite number.")
+    pos = pos.copy()
+    if given.checkpoint is not None:
+        return pos, vel  # the engine's own state: continued exactly, nothing moved
+    pos[:, 0] = np.mod(pos[:, 0], c.width)
+    r = c.radius
+    tol = 1e-9 * c.diameter
+    z_c = c.amplitude * math.sin(c.angular_frequency * given.time) if given.time else 0.0
+    checks = []
+    if c.periodic_y:
+        pos[:, 1] = np.mod(pos[:, 1], c.depth)
+    else:
+        checks.append(("y", 1, 0.0, c.depth))
+    if c.periodic_z:
+        pos[:, 2] = np.mod(pos[:, 2], c.height)
+    else:
+        checks.append(("z", 2, z_c, c.height))
+    for axis_name, a, low, length in checks:
+        rel = pos[:, a] - low
+        outside = np.nonzero((rel < r - tol) | (rel > length - r + tol))[0]
+        if outside.size:
+            i = int(outside[0])
+            raise ConfigError(
+                f"InitialState.position[{i}] has {axis_name} = {pos[i, a]:.6g} m, outside the"
+                f" cell: centres must lie in [{low + r:g}, {low + length - r:g}] m along"
+                f" {axis_name} at t = {given.time:g} s. Move the sphere inside.")
+    box = [c.width, c.depth if c.periodic_y else 4 * c.depth,
+           c.height if c.periodic_z else 4 * c.height]
+    shift = np.array([0.0, 0.0 if c.periodic_y else c.depth, 0.0 if c.periodic_z else c.height])
+    tree = cKDTree(pos + shift, boxsize=box)
+    pairs = tree.query_pairs(c.diameter - tol, output_type="ndarray")
+    if len(pairs):
+        i, j = (int(v) for v in pairs[0])
+        raise ConfigError(
+            f"InitialState.position: spheres {i} and {j} overlap ({len(pairs)} overlapping pairs"
+            f" in all; d = {c.diameter:g} m). Hard spheres must start at least one diameter"
+            " apart: separate them, or let the library place them (initial_state=None).")
+    return pos, vel
+
+
+def initial_spin(c, given) -> np.ndarray:
+    """Spins at t = 0, (N, 3) [rad/s]: zeros, or the user's, checked."""
+    n = c.n_particles
+    if given is None or given.angular_velocity is None:
+        return np.zeros((n, 3))
+    spin = np.asarray(given.angular_velocity, dtype=np.float64)
+    if spin.shape != (n, 3):
+        raise ConfigError(f"InitialState.angular_velocity has shape {spin.shape}, but it must be"
+                          f" (n_particles, 3) = ({n}, 3) [rad/s] for spheres in three"
+                          " dimensions.")
+    if not np.all(np.isfinite(spin)):
+        raise ConfigError("InitialState.angular_velocity holds a value that is not finite"
+                          " [rad/s]: every value must be a finite number.")
+    if not c.rough and np.any(spin != 0):
+        raise ConfigError("InitialState.angular_velocity is non-zero, but smooth spheres"
+                          " (SimulationConfig.friction = None and wall_friction = None) never"
+                          " spin. Set friction=tg.CoulombFriction(...), or drop the spins.")
+    return spin
+
+
+# The sphere engine's checkpoint (engine/spheres/state.py, CHECKPOINT_KEYS), and its pair
+# list's capacity per sphere (engine/spheres/engine.py, PAIRS_PER_SPHERE; a test keeps the two
+# equal without this module importing Taichi).
+CHECKPOINT_FIELDS = ("step", "built", "build_position", "pair_p", "pair_q")
+PAIRS_PER_SPHERE = 24
+
+
+def check_checkpoint(c, cp) -> None:
+    """``ConfigError`` unless ``cp`` is bookkeeping a sphere run of ``c`` could have written."""
+    n = c.n_particles
+
+    def bad(what: str):
+        raise ConfigError(f"InitialState.checkpoint {what}: it is not the sphere engine's"
+                          f" bookkeeping of a run of this config ({n} spheres; a damaged file,"
+                          " or another run's). Continue from the run's own file with"
+                          " InitialState.from_trajectory, or drop the checkpoint (the"
+                          " continuation is then not bit for bit).")
+
+    if not isinstance(cp, dict):
+        bad(f"is a {type(cp).__name__}, not a dict")
+    missing = [k for k in CHECKPOINT_FIELDS if k not in cp]
+    if missing:
+        bad(f"lacks {missing}")
+    step = cp["step"]
+    if not isinstance(step, (int, np.integer)) or isinstance(step, bool) or step < 0:
+        bad(f"has step = {step!r} (an integer >= 0)")
+    if not isinstance(cp["built"], bool):
+        bad(f"has built = {cp['built']!r} (True or False)")
+    try:
+        build = np.asarray(cp["build_position"], dtype=np.float64)
+        p, q = np.asarray(cp["pair_p"]), np.asarray(cp["pair_q"])
+    except (TypeError, ValueError) as err:
+        bad(f"holds a value that is not a number ({err})")
+    if build.shape != (n, 3) or not np.all(np.isfinite(build)):
+        bad(f"has build_position of shape {build.shape} (finite numbers of shape ({n}, 3))")
+    if p.shape != q.shape or p.ndim != 1 or p.size > PAIRS_PER_SPHERE * n or (p.size and (
+            p.dtype.kind not in "iu" or min(p.min(), q.min()) < 0
+            or max(p.max(), q.max()) >= n or np.any(p == q))):
+        bad(f"has a pair list ({p.size} and {q.size} entries) that is not pairs of spheres"
+            f" 0..{n - 1}, at most {PAIRS_PER_SPHERE} per sphere")

@@ -1,0 +1,252 @@
+"""Spheres in three dimensions (``SimulationConfig(depth=...)``, engine/spheres/), checked against
+closed forms and independent references: the exact driven ball, the exact reflections off the
+front and back walls, a layer one diameter deep that stays in its plane, energy and momentum of
+elastic systems to round-off, the rolling limit 5/7 of a sphere sliding in any direction, and
+equipartition of a perfectly rough elastic gas; plus restart, batches and bad input."""
+
+import math
+
+import numpy as np
+import pytest
+from conftest import D
+
+import taichi_grains as tg
+from taichi_grains.errors import ConfigError
+
+Q = 0.4
+A = 0.5 * D
+
+
+def cell(**changes):
+    """A still 20 d x 6 d x 14 d cell (one compile shared by the small tests)."""
+    base = dict(n_particles=1, width=20 * D, depth=6 * D, height=14 * D, gamma=0.0,
+                restitution=tg.ConstantRestitution(1.0), rest_velocity=0.0, duration=0.02,
+                frames_per_cycle=100)
+    base.update(changes)
+    return tg.SimulationConfig(**base)
+
+
+def test_a_ball_in_the_cell_follows_the_exact_driven_orbit():
+    """The 2D test's ball (e = 0.5, e_t = 0.7, Gamma = 5, dropped from rest) in a cell 6 d deep,
+    moving along x and not along y: the vertical orbit is that of ``reference.simulate_ball``
+    (an exact event-driven ball), y never changes, and v_x = e_t^k v_x0 after k impacts."""
+    from taichi_grains.reference import simulate_ball
+
+    f, e, e_t, vx0 = 70.0, 0.5, 0.7, 0.05
+    c = cell(gamma=5.0, frequency=f, restitution=tg.ConstantRestitution(e),
+             tangential_restitution=e_t, frames_per_cycle=1500, duration=0.1)
+    assert c.steps_per_frame == 1
+    x0, y0, z0 = 7 * D, 2.5 * D, 4 * D
+    traj = tg.simulate(c, initial_state=tg.InitialState(np.array([[x0, y0, z0]]),
+                                                        np.array([[vx0, 0.0, 0.0]])),
+                       record_dtype=np.float64)
+    ref = simulate_ball(f, c.gamma, law=tg.ConstantRestitution(e), diameter=D, height=c.height,
+                        z0=z0, v0=0.0, t_end=c.duration, v_rest=1e-9)
+    assert ref.impact_wall.tolist() == ["bottom"] * 4
+    assert traj.metadata["counters"]["wall_collisions"] == 4
+    z, vz = traj.position[:, 0, 2], traj.velocity[:, 0, 2]
+    assert np.abs(z - ref.position(traj.time)).max() < 2e-4 * D
+    assert np.abs(vz - ref.velocity(traj.time)).max() < 1e-5 * c.peak_velocity
+    assert np.all(traj.position[:, 0, 1] == y0) and np.all(traj.velocity[:, 0, 1] == 0.0)
+    hits = np.nonzero(np.abs(np.diff(traj.velocity[:, 0, 0])) > 0)[0]
+    assert len(hits) == 4
+    np.testing.assert_allclose(traj.velocity[-1, 0, 0], vx0 * e_t**4, rtol=1e-14)
+
+
+def reflect(y0, vy, t, lo, hi, e):
+    """Exact y(t), v_y(t) of a point between walls at lo and hi with restitution e (no
+    acceleration): an independent event loop."""
+    y, v, now = y0, vy, 0.0
+    ys, vs, hits = [], [], 0
+    for t_end in t:
+        while True:
+            wall = hi if v > 0 else lo
+            t_hit = now + (wall - y) / v if v != 0 else math.inf
+            if t_hit > t_end:
+                break
+            y, v, now, hits = wall, -e * v, t_hit, hits + 1
+        y, now = y + v * (t_end - now), t_end
+        ys.append(y)
+        vs.append(v)
+    return np.array(ys), np.array(vs), hits
+
+
+def test_front_and_back_walls_reflect_with_the_wall_law():
+    """No gravity: a sphere crossing the cell diagonally rebounds off the front and back walls
+    with v_y' = -e v_y and v_x, v_z scaled by e_t (the wall law of bottom and lid), on the
+    exact straight paths between impacts (the back-off)."""
+    e, e_t = 0.8, 0.9
+    c = cell(gravity=0.0, restitution=tg.ConstantRestitution(e), tangential_restitution=e_t,
+             duration=0.05, frames_per_cycle=50)
+    v0 = np.array([0.03, 0.6, 0.0])
+    traj = tg.simulate(c, initial_state=tg.InitialState(np.array([[5 * D, 3 * D, 7 * D]]),
+                                                        v0[None]), record_dtype=np.float64)
+    y_ref, vy_ref, hits = reflect(3 * D, v0[1], traj.time, A, c.depth - A, e)
+    assert hits >= 4 and traj.metadata["counters"]["wall_collisions"] == hits
+    np.testing.assert_allclose(traj.position[:, 0, 1], y_ref, atol=1e-9 * D)
+    np.testing.assert_allclose(traj.velocity[:, 0, 1], vy_ref, rtol=1e-13, atol=1e-15)
+    # v_x after k impacts, and x as the integral of it (exact times of the impacts).
+    k = np.array([reflect(3 * D, v0[1], [t], A, c.depth - A, e)[2] for t in traj.time])
+    np.testing.assert_allclose(traj.velocity[:, 0, 0], v0[0] * e_t**k, rtol=1e-13)
+    assert np.all(traj.position[:, 0, 2] == 7 * D)
+
+
+def test_a_layer_one_diameter_deep_stays_in_its_plane():
+    """depth = d, every v_y = 0: every normal lies in the x-z plane, so y stays d/2 and v_y
+    stays 0 exactly, and rough spheres spin about y only; the driven layer is agitated."""
+    for friction in (None, tg.CoulombFriction(0.5, 0.35)):
+        c = tg.SimulationConfig.paper("dry", n_particles=150, width=60 * D, depth=D,
+                                      duration=0.05, friction=friction,
+                                      inertia_factor=Q)
+        traj = tg.simulate(c, record_dtype=np.float64)
+        assert np.all(traj.position[..., 1] == 0.5 * D)
+        assert np.all(traj.velocity[..., 1] == 0.0)
+        assert traj.metadata["counters"]["pair_collisions"] > 1000
+        if friction is not None:
+            assert np.all(traj.angular_velocity[..., ::2] == 0.0)
+            assert np.any(traj.angular_velocity[..., 1] != 0.0)
+
+
+def elastic_gas(n, **changes):
+    base = dict(n_particles=n, width=12 * D, depth=12 * D, height=12 * D, gamma=0.0,
+                gravity=0.0, periodic_y=True, periodic_z=True,
+                restitution=tg.ConstantRestitution(1.0), rest_velocity=0.0, duration=0.05,
+                frames_per_cycle=50, dt=5e-6, frequency=1 / 0.05)
+    base.update(changes)
+    c = tg.SimulationConfig(**base)
+    pos, _ = tg.placement.initial_state(c)
+    vel = np.random.default_rng(4).normal(0.0, 0.1, (n, 3))
+    vel -= vel.mean(axis=0)
+    return c, tg.InitialState(pos, vel)
+
+
+def test_elastic_gas_keeps_energy_and_momentum_to_round_off():
+    c, start = elastic_gas(500)
+    traj = tg.simulate(c, initial_state=start, record_dtype=np.float64)
+    assert traj.metadata["counters"]["pair_collisions"] > 2000
+    ke = traj.kinetic_energy()
+    assert np.max(np.abs(ke / ke[0] - 1)) < 1e-12
+    p = traj.velocity.sum(axis=1)
+    assert np.max(np.abs(p)) < 1e-13 * np.abs(start.velocity).sum()
+
+
+def test_elastic_layer_under_gravity_keeps_total_energy():
+    """Still walls on all four sides of the cell, gravity, e = 1: KE + m g z to round-off."""
+    c = cell(n_particles=40, duration=0.3, frames_per_cycle=10)
+    pos, _ = tg.placement.initial_state(c)
+    vel = np.random.default_rng(1).normal(0.0, 0.2, (c.n_particles, 3))
+    traj = tg.simulate(c, initial_state=tg.InitialState(pos, vel), record_dtype=np.float64)
+    energy = traj.kinetic_energy() / c.mass + c.gravity * (traj.z - A).sum(1)
+    assert traj.metadata["counters"]["wall_collisions"] > 500
+    assert np.max(np.abs(energy / energy[0] - 1)) < 1e-10
+
+
+@pytest.mark.parametrize("direction", [0.0, 0.7, math.pi / 2])
+def test_a_sphere_sliding_in_any_direction_ends_rolling_at_five_sevenths(direction):
+    """On the still bottom, sliding at v0 along (cos phi, sin phi): it decelerates at mu g until
+    the contact point stops, then rolls at v0 / (1 + q) = 5/7 v0 along the same direction with
+    w = z x v / a, at t = q v0 / ((1 + q) mu g)."""
+    mu, v0 = 0.1, 0.2
+    c = cell(depth=40 * D, width=40 * D, gamma=0.0, restitution=tg.DryRestitution(),
+             rest_velocity=None, friction=tg.CoulombFriction(mu, 0.0), duration=0.1,
+             frames_per_cycle=100)
+    u = np.array([math.cos(direction), math.sin(direction), 0.0])
+    traj = tg.simulate(c, initial_state=tg.InitialState(np.array([[8 * D, 4 * D, A]]),
+                                                        (v0 * u)[None]),
+                       record_dtype=np.float64)
+    v, w = traj.velocity[:, 0], traj.angular_velocity[:, 0]
+    np.testing.assert_allclose(v[-1], v0 / (1 + Q) * u, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(A * w[-1], np.cross([0.0, 0.0, 1.0], v[-1]), rtol=1e-9,
+                               atol=1e-12)
+    speed = np.linalg.norm(v[:, :2], axis=1)
+    t_roll = Q * v0 / ((1 + Q) * mu * c.gravity)
+    rolling = np.abs(speed - v0 / (1 + Q)) < 1e-9 * v0
+    assert abs(traj.time[np.argmax(rolling)] - t_roll) <= 2 * c.frame_interval
+    sliding = traj.time < 0.9 * t_roll
+    slope = np.polyfit(traj.time[sliding], speed[sliding], 1)[0]
+    assert slope == pytest.approx(-mu * c.gravity, rel=1e-6)
+    np.testing.assert_allclose(traj.z[:, 0], A, atol=1e-12)
+
+
+def test_perfectly_rough_elastic_gas_reaches_equipartition():
+    """beta = 1, e_n = 1: every impact keeps translation + spin energy, and the spins, initially
+    zero, take their equal share: I <w_k^2> = m <v_k^2> for each of the three axes."""
+    c, start = elastic_gas(500, friction=tg.CoulombFriction(1e6, 1.0), duration=0.2,
+                           frequency=5.0)
+    traj = tg.simulate(c, initial_state=start, record_dtype=np.float64)
+    energy = traj.kinetic_energy() + traj.rotational_energy()
+    assert traj.metadata["counters"]["pair_collisions"] > 5000
+    assert np.max(np.abs(energy / energy[0] - 1)) < 1e-12
+    late = traj.time > 0.5 * c.duration
+    trans = c.mass * np.mean(traj.velocity[late] ** 2, axis=(0, 1))
+    rot = c.moment_of_inertia * np.mean(traj.angular_velocity[late] ** 2, axis=(0, 1))
+    mean = trans.mean()
+    np.testing.assert_allclose(trans / mean, 1.0, atol=0.1)
+    np.testing.assert_allclose(rot / mean, 1.0, atol=0.1)
+
+
+def test_restart_is_exact_and_a_batch_equals_single_runs():
+    c = tg.SimulationConfig.paper("wet", n_particles=120, width=40 * D, depth=1.25 * D,
+                                  duration=0.04, friction=tg.CoulombFriction(0.5, 0.35))
+    whole = tg.simulate(c, record_dtype=np.float64)
+    first = tg.simulate(c.replace(duration=0.02), record_dtype=np.float64)
+    rest = tg.simulate(c.replace(duration=0.02),
+                       initial_state=tg.InitialState.from_trajectory(first),
+                       record_dtype=np.float64)
+    assert np.array_equal(rest.final_position, whole.final_position)
+    assert np.array_equal(rest.final_angular_velocity, whole.final_angular_velocity)
+    other = c.replace(gamma=20.0)
+    both = tg.simulate_many([other, c], record_dtype=np.float64)
+    assert np.array_equal(both[1].position, whole.position)
+    assert np.array_equal(both[1].angular_velocity, whole.angular_velocity)
+    assert not np.array_equal(both[0].position, whole.position)
+
+
+def test_bad_depths_are_refused_with_the_rule():
+    with pytest.raises(ConfigError, match=r"depth = 0.0004 m is invalid: .*at least one"
+                                          r" diameter"):
+        tg.SimulationConfig(depth=0.5 * D)
+    with pytest.raises(ConfigError, match=r"periodic_y = True is invalid: .*needs a third"
+                                          r" dimension.*Give a depth"):
+        tg.SimulationConfig(periodic_y=True)
+    with pytest.raises(ConfigError, match=r"depth = .* with periodic_y it must be at least 4.5"):
+        tg.SimulationConfig(depth=2 * D, periodic_y=True)
+    with pytest.raises(ConfigError, match=r"n_particles = 5000 is invalid for placement="
+                                          r"'random': it fills a volume fraction"):
+        tg.SimulationConfig(n_particles=5000, depth=1.25 * D)
+    with pytest.raises(ConfigError, match=r"at most \d+ spheres fit in the lattice"):
+        tg.SimulationConfig(n_particles=5000, depth=1.25 * D, placement="lattice")
+    with pytest.raises(ConfigError, match=r"InitialState.position has shape \(1, 2\).*\(1, 3\)"):
+        tg.simulate(cell(), initial_state=tg.InitialState(np.array([[5 * D, 7 * D]])))
+    with pytest.raises(ConfigError, match=r"has y = .* outside the cell"):
+        tg.simulate(cell(), initial_state=tg.InitialState(np.array([[5 * D, 0.2 * D, 7 * D]])))
+
+
+def test_a_two_dimensional_config_writes_no_third_dimension_fields():
+    """Sweep keys and files of 2D runs stay those of the versions before spheres."""
+    c = tg.SimulationConfig()
+    assert "depth" not in c.to_dict() and "periodic_y" not in c.to_dict()
+    s = tg.SimulationConfig(depth=1.25 * D)
+    assert s.to_dict()["depth"] == 1.25 * D
+    assert tg.SimulationConfig.from_json(s.to_json()) == s
+
+
+def test_the_placement_knows_the_engine_pair_capacity():
+    from taichi_grains.engine.spheres import PAIRS_PER_SPHERE
+    from taichi_grains.simulation import placement_3d
+
+    assert placement_3d.PAIRS_PER_SPHERE == PAIRS_PER_SPHERE
+
+
+@pytest.mark.parametrize("placement", ["random", "lattice"])
+def test_placement_in_three_dimensions_has_no_overlap_and_stays_inside(placement):
+    from scipy.spatial import cKDTree
+
+    c = tg.SimulationConfig(n_particles=1500, width=60 * D, depth=10 * D, height=14 * D,
+                            placement=placement)
+    pos, vel = tg.placement.initial_state(c)
+    assert pos.shape == (1500, 3) and not np.any(vel)
+    assert pos[:, 1].min() >= A and pos[:, 1].max() <= c.depth - A
+    assert pos[:, 2].min() >= A and pos[:, 2].max() <= c.height - A
+    tree = cKDTree(pos + [0, c.depth, c.height], boxsize=[c.width, 4 * c.depth, 4 * c.height])
+    assert not tree.query_pairs(D)
