@@ -12,7 +12,8 @@ each cell holds at most ``cell_capacity`` particles and a system's list at most 
 pairs. A particle that finds its cell full, or a pair that finds the list full, is counted in
 ``overflow`` instead of being stored, and the caller must refuse the result (``build`` returns
 the count; the sphere engine stops the system with a status). The order of the pairs is
-deterministic: a system's particles are binned and searched in index order on its thread.
+deterministic: a system's particles are binned and searched in index order on its thread, each
+in its own cell and half of the cells around it (the other half finds it).
 
 One ``CellList`` serves ``n_systems`` systems of a batch: ``build_system`` is the ``@ti.func``
 the engine calls inside its systems loop; ``build`` is the host entry for one set of positions.
@@ -85,6 +86,13 @@ class CellList:
                 ti.ij if len(shape) == 2 else ti.ijk, shape).place(f)
             return f
 
+        # Per cell, its own index and the flat indices of its "forward" half of neighbours
+        # (-1 outside a wall): a table made once here, so a build does no index arithmetic.
+        table = self.half_shell_table()
+        self.n_half = table.shape[1]
+        self.around = place(ti.i32, table.shape)
+        self._table = table
+        self.cell_of = place(ti.i32, (B, self.n_max))
         self.count = place(ti.i32, (B, self.n_cells))
         self.members = place(ti.i32, (B, self.n_cells, self.cell_capacity))
         self.pair_p = place(ti.i32, (B, self.max_pairs))
@@ -96,6 +104,41 @@ class CellList:
         self._host_pos = None
         if builder is None:
             self._host_pos = ti.Vector.field(self.dim, ti.f64, (B, self.n_max))
+            self.load_table()
+
+    def half_shell_table(self) -> np.ndarray:
+        """(n_cells, n_half) int32: for each cell (flat, x fastest) its own index first, then
+        the cells at the offsets whose base-3 code lies above the centre's, -1 where an offset
+        leaves the box across a wall. Along an axis one cell long only offset 0 is used."""
+        axes = [range(-1, 2) if n > 1 else range(0, 1) for n in self.shape]
+        offsets = [tuple(o) for o in np.array(np.meshgrid(*axes, indexing="ij")).reshape(
+            self.dim, -1).T[:, ::-1]]
+        # Order the offsets by their code (x the fastest digit), keep the centre and above.
+        offsets.sort(key=lambda o: sum((v + 1) * 3**a for a, v in enumerate(o)))
+        centre = offsets.index((0,) * self.dim)
+        offsets = offsets[centre:]
+        cells = np.array(np.meshgrid(*[range(n) for n in self.shape], indexing="ij")).reshape(
+            self.dim, -1).T
+        table = np.full((self.n_cells, len(offsets)), -1, dtype=np.int32)
+        for c in cells:
+            own = sum(int(c[a]) * math.prod(self.shape[:a]) for a in range(self.dim))
+            for k, o in enumerate(offsets):
+                nb = np.array(c) + np.array(o)
+                ok = True
+                for a in range(self.dim):
+                    if self.periodic[a]:
+                        nb[a] %= self.shape[a]
+                    elif not 0 <= nb[a] < self.shape[a]:
+                        ok = False
+                if ok:
+                    table[own, k] = sum(int(nb[a]) * math.prod(self.shape[:a])
+                                        for a in range(self.dim))
+        return table
+
+    def load_table(self):
+        """Put the half-shell table into its field (once, before the first build)."""
+        self.around.from_numpy(np.ascontiguousarray(
+            np.broadcast_to(self._table, self.around.shape)))
 
     @ti.func
     def cell_index(self, p):
@@ -138,6 +181,7 @@ class CellList:
         overflow = 0
         for i in range(n):
             f = self.flat(self.cell_index(pos[b, i] - origin))
+            self.cell_of[b, i] = f
             k = self.count[b, f]
             if k < self.cell_capacity:
                 self.members[b, f, k] = i
@@ -147,30 +191,19 @@ class CellList:
         r2 = self.reach * self.reach
         for i in range(n):
             p = pos[b, i]
-            c = self.cell_index(p - origin)
-            # The 3^dim cells around c, as a runtime loop: unrolled, it made the kernel take
-            # a minute to compile.
-            for o in range(3 ** self.dim):
-                nb = c
-                inside = True
-                code = o
-                for a in ti.static(range(self.dim)):
-                    nb[a] += code % 3 - 1
-                    code //= 3
-                    if ti.static(self.periodic[a]):
-                        nb[a] = (nb[a] + self.shape[a]) % self.shape[a]
-                    elif nb[a] < 0 or nb[a] >= self.shape[a]:
-                        inside = False
-                if inside:
-                    f = self.flat(nb)
+            own = self.cell_of[b, i]
+            for k in range(self.n_half):
+                f = self.around[own, k]
+                if f >= 0:
                     for m in range(self.count[b, f]):
                         j = self.members[b, f, m]
-                        if j > i:
+                        # In its own cell a pair is met twice: keep it once, j > i.
+                        if j > i or k > 0:
                             d = self.separation(p, pos[b, j])
                             if d.dot(d) < r2:
                                 if n_pairs < self.max_pairs:
-                                    self.pair_p[b, n_pairs] = i
-                                    self.pair_q[b, n_pairs] = j
+                                    self.pair_p[b, n_pairs] = ti.min(i, j)
+                                    self.pair_q[b, n_pairs] = ti.max(i, j)
                                     n_pairs += 1
                                 else:
                                     overflow += 1

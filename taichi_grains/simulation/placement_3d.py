@@ -173,7 +173,7 @@ def initial_spin(c, given) -> np.ndarray:
 # The sphere engine's checkpoint (engine/spheres/state.py, CHECKPOINT_KEYS), and its pair
 # list's capacity per sphere (engine/spheres/engine.py, PAIRS_PER_SPHERE; a test keeps the two
 # equal without this module importing Taichi).
-CHECKPOINT_FIELDS = ("step", "built", "build_position", "pair_p", "pair_q")
+CHECKPOINT_FIELDS = ("step", "built", "build_position", "mean_shift", "pair_p", "pair_q")
 PAIRS_PER_SPHERE = 24
 
 
@@ -200,11 +200,14 @@ def check_checkpoint(c, cp) -> None:
         bad(f"has built = {cp['built']!r} (True or False)")
     try:
         build = np.asarray(cp["build_position"], dtype=np.float64)
+        shift = np.asarray(cp["mean_shift"], dtype=np.float64)
         p, q = np.asarray(cp["pair_p"]), np.asarray(cp["pair_q"])
     except (TypeError, ValueError) as err:
         bad(f"holds a value that is not a number ({err})")
     if build.shape != (n, 3) or not np.all(np.isfinite(build)):
         bad(f"has build_position of shape {build.shape} (finite numbers of shape ({n}, 3))")
+    if shift.shape != (3,) or not np.all(np.isfinite(shift)):
+        bad(f"has mean_shift of shape {shift.shape} (three finite numbers)")
     if p.shape != q.shape or p.ndim != 1 or p.size > PAIRS_PER_SPHERE * n or (p.size and (
             p.dtype.kind not in "iu" or min(p.min(), q.min()) < 0
             or max(p.max(), q.max()) >= n or np.any(p == q))):

@@ -7,8 +7,11 @@ Between impacts a sphere flies on its exact parabola (docs/model.md#time-step):
 wrapped into the box along the periodic axes. The pass also measures how far each sphere has
 come since the last build of the contact list (minimum image), for the rebuild test
 (docs/model.md#contact-list-in-three-dimensions): the list holds every pair closer than
-(1 + SKIN) d at its build, so a pair not listed can touch only after the two spheres together
-moved SKIN d. With delta the largest displacement since the build, the list is rebuilt once
+(1 + SKIN) d at its build, so a pair not listed can touch only after the distance of the two
+spheres shrank by SKIN d. A displacement common to all spheres changes no distance, so with
+u_i = r_i - r_i(build) and any common vector c, |Delta(r_p - r_q)| <= |u_p - c| + |u_q - c|.
+The layer moves with the container, so c is the mean of the u_i (taken from the step before:
+any common c is exact). With delta = max_i |u_i - c|, the list is rebuilt once
 
     2 (delta + CORRECTION_MARGIN) > SKIN d,
 
@@ -44,6 +47,8 @@ class Drift:
         real = s.real
         fall = 0.5 * g * dt * dt
         moved2 = 0.0
+        common = s.mean_shift[b]
+        total = ti.Vector([0.0, 0.0, 0.0])
         for i in range(n):
             r = ti.cast(s.pos[b, i], ti.f64)
             v = ti.cast(s.vel[b, i], ti.f64)
@@ -53,8 +58,11 @@ class Drift:
             r = self.g.wrap(r)
             s.pos[b, i] = ti.cast(r, real)
             s.vel[b, i][2] = ti.cast(v[2], real)
-            dr = self.g.min_image(r - s.build_pos[b, i])
-            moved2 = ti.max(moved2, dr.dot(dr))
+            u = self.g.min_image(r - s.build_pos[b, i])
+            total += u
+            dev = u - common
+            moved2 = ti.max(moved2, dev.dot(dev))
+        s.mean_shift[b] = total / ti.max(n, 1)
         return moved2 > self.rebuild2
 
     @ti.func
@@ -63,3 +71,4 @@ class Drift:
         s = self.s
         for i in range(n):
             s.build_pos[b, i] = ti.cast(s.pos[b, i], ti.f64)
+        s.mean_shift[b] = ti.Vector([0.0, 0.0, 0.0])

@@ -20,7 +20,7 @@ from ..state import COUNTER_NAMES
 
 # The bookkeeping besides r, v, w that the next step depends on, restored bit for bit: the
 # step count, the positions at the last build and the pair list in its order.
-CHECKPOINT_KEYS = ("step", "built", "build_position", "pair_p", "pair_q")
+CHECKPOINT_KEYS = ("step", "built", "build_position", "mean_shift", "pair_p", "pair_q")
 
 
 @ti.data_oriented
@@ -52,6 +52,9 @@ class SphereState:
         self.vel = vectors(real)
         self.spin = vectors(real) if self.rough else None
         self.build_pos = vectors(ti.f64)  # r at the last build [m], for the rebuild test
+        # The mean displacement since the build at the last step [m] (drift.py).
+        self.mean_shift = ti.Vector.field(3, ti.f64)
+        fb.dense(ti.i, B).place(self.mean_shift)
         self.cells = CellList(NM, geometry.lengths, geometry.periodic, reach,
                               cell_capacity=cell_capacity,
                               max_pairs=pairs_per_particle * NM, n_systems=B, builder=fb)
@@ -66,6 +69,7 @@ class SphereState:
         self.frames_left = per_system(ti.i32)
         self.frames_done = per_system(ti.i32)
         self._snode_tree = fb.finalize()
+        self.cells.load_table()
 
     @ti.func
     def bump(self, b, k, v):
@@ -138,6 +142,7 @@ class SphereState:
         step = self.step_count.to_numpy()
         built = self.built.to_numpy()
         build_pos = self.build_pos.to_numpy()
+        shift = self.mean_shift.to_numpy()
         m = self.cells.n_pairs.to_numpy()
         pp, pq = self.cells.pair_p.to_numpy(), self.cells.pair_q.to_numpy()
         out = []
@@ -145,6 +150,7 @@ class SphereState:
             k = int(m[b]) if built[b] else 0
             out.append({"step": int(step[b]), "built": bool(built[b]),
                         "build_position": build_pos[b, :n[b]].tolist(),
+                        "mean_shift": shift[b].tolist(),
                         "pair_p": pp[b, :k].tolist(), "pair_q": pq[b, :k].tolist()})
         return out
 
@@ -155,6 +161,7 @@ class SphereState:
         step = self.step_count.to_numpy()
         built = self.built.to_numpy()
         build_pos = self.build_pos.to_numpy()
+        shift = self.mean_shift.to_numpy()
         m = self.cells.n_pairs.to_numpy()
         pp, pq = self.cells.pair_p.to_numpy(), self.cells.pair_q.to_numpy()
         for b, cp in enumerate(checkpoints):
@@ -169,6 +176,7 @@ class SphereState:
             built[b] = int(bool(cp["built"]))
             values = np.asarray(cp["build_position"], dtype=np.float64).reshape(-1, 3)
             build_pos[b, :len(values)] = values
+            shift[b] = cp["mean_shift"]
             k = len(cp["pair_p"])
             m[b] = k
             pp[b, :k] = cp["pair_p"]
@@ -176,6 +184,7 @@ class SphereState:
         self.step_count.from_numpy(step)
         self.built.from_numpy(built)
         self.build_pos.from_numpy(build_pos)
+        self.mean_shift.from_numpy(shift)
         self.cells.n_pairs.from_numpy(m)
         self.cells.pair_p.from_numpy(pp)
         self.cells.pair_q.from_numpy(pq)
