@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import sys
 
 import imageio.v2 as imageio
@@ -491,3 +492,47 @@ def test_threshold_panels_colour_a_law_alike_in_every_panel():
     assert len(fig.legends) == 1
     assert {t.get_text() for t in fig.legends[0].get_texts()} == {
         "dry lower", "dry upper", "wet lower", "wet upper"}
+
+
+def test_gsd_export_of_spheres_has_the_3d_box_and_all_three_components(tmp_path):
+    gsd_hoomd = pytest.importorskip("gsd.hoomd")
+    c = tg.SimulationConfig(n_particles=3, duration=0.005, gamma=20.0, depth=1.5e-3,
+                            width=20 * 0.8e-3)
+    t = np.arange(c.n_frames) * c.frame_interval
+    zc = c.amplitude * np.sin(c.angular_frequency * t)
+    position = np.zeros((t.size, 3, 3))
+    position[:, :, 0] = [1e-3, 5e-3, 9e-3]
+    position[:, :, 1] = [0.4e-3, 0.75e-3, 1.1e-3]
+    position[:, :, 2] = zc[:, None] + np.array([0.4e-3, 5e-3, 10.8e-3])
+    velocity = np.broadcast_to(np.array([0.1, -0.2, 0.3]), position.shape).copy()
+    run = tg.Trajectory(t, position, velocity, zc, c)
+    path = rd.export_gsd(run, tmp_path / "spheres.gsd")
+    with gsd_hoomd.open(path, mode="r") as handle:
+        snap = handle[len(handle) - 1]
+        assert snap.configuration.dimensions == 3
+        lx, ly, lz = snap.configuration.box[:3]
+        assert lx == pytest.approx(c.width, rel=1e-6)
+        assert ly >= c.depth + 2 * c.diameter  # front and back walls: padded, nothing wraps
+        assert lz == pytest.approx(box_height(c), rel=1e-6)
+        pos = snap.particles.position.astype(np.float64)
+        np.testing.assert_allclose(pos[:, 0] + c.width / 2, position[-1, :, 0], atol=2e-8)
+        np.testing.assert_allclose(pos[:, 1] + c.depth / 2, position[-1, :, 1], atol=2e-8)
+        np.testing.assert_allclose(pos[:, 2] + c.height / 2 + zc[-1], position[-1, :, 2],
+                                   atol=2e-8)
+        np.testing.assert_allclose(snap.particles.velocity, velocity[-1], rtol=1e-6)
+
+
+def test_a_snapshot_of_spheres_is_their_side_view(tmp_path):
+    """A trajectory of spheres (F, N, 3) is drawn from the side: its (x, z), like disks."""
+    from taichi_grains.render._common import scene_of
+
+    c = tg.SimulationConfig(n_particles=2, duration=0.002, depth=2e-3)
+    t = np.arange(c.n_frames) * c.frame_interval
+    position = np.zeros((t.size, 2, 3))
+    position[:, :, 0] = [0.01, 0.02]
+    position[:, :, 1] = [0.5e-3, 1.5e-3]
+    position[:, :, 2] = [0.4e-3, 2e-3]
+    run = tg.Trajectory(t, position, np.zeros_like(position), np.zeros(t.size), c)
+    np.testing.assert_array_equal(scene_of(run).position, position[..., ::2])
+    path = rd.render_snapshot(run, 0, tmp_path / "side.png")
+    assert os.path.getsize(path) > 1000

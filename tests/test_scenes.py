@@ -240,3 +240,27 @@ def test_paper_runs_figs_3_and_4_adaptive_unless_full_grid(tmp_path):
     assert "finished before" not in proc.stdout
     assert (tmp_path / "fig3_stability_quick.csv").is_file()
     assert "--adaptive" not in (tmp_path / "paper_timing.md").read_text()
+
+
+def test_thin_cell_quick_scores_the_cell_and_ranks_it_with_the_2d_closures(tmp_path):
+    run_script("thin_cell.py", "--quick", "--out-dir", str(tmp_path))
+    doc = json.loads((tmp_path / "thin_cell.json").read_text())
+    assert doc["meta"]["quick"] and doc["meta"]["depths"] == [1.25]
+    assert {m["tangential"] for m in doc["members"]} == {"smooth, depth 1.25 d",
+                                                         "mu=0.5,beta0=0.35, depth 1.25 d"}
+    assert len(doc["closures"]) == 2 and all(c["geometry"] == "3D cell" for c in doc["closures"])
+    geometries = {c["geometry"] for c in doc["merged_ranking"]}
+    assert "3D cell" in geometries and "2D disks" in geometries  # renders/model_closure.json
+    assert_png(tmp_path / "thin_cell_temperatures.png")
+    assert "QUICK" in (tmp_path / "thin_cell.md").read_text()
+
+
+def test_layer_3d_quick_maps_the_phase_over_the_floor(tmp_path):
+    run_script("layer_3d.py", "--quick", "--out-dir", str(tmp_path))
+    doc = json.loads((tmp_path / "layer_3d.json").read_text())
+    assert set(doc["runs"]) == {"dry", "wet"}
+    for run in doc["runs"].values():
+        assert run["strips"] == 2 and run["config"]["depth"] == pytest.approx(8 * 0.8e-3)
+        assert 0 < run["T_mean"] < 10
+    for law in ("dry", "wet"):
+        assert_png(tmp_path / f"layer_3d_{law}_closure.png")

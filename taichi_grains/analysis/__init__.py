@@ -11,7 +11,10 @@ The paper's observables (Yue, Yan & Huang, sections 3-4; docs/model.md#observabl
 * ``steady_state_slice``: skip the transient, max(0.5 s, 35 cycles) by default;
 * ``detect_kinks`` / ``detect_kinks_of``: kinks of the f_d/n phase between compartments and the
   kink wave fronts they form (count, positions, lifetimes, speeds; docs/kinks.md), with
-  ``region_labels`` for the collision cycle of each compartment (regions I, II of Fig. 1).
+  ``region_labels`` for the collision cycle of each compartment (regions I, II of Fig. 1);
+* ``column_com_height`` / ``kinks_by_strip`` / ``phase_map``: wide 3D layers, the c.m. height
+  over the floor (x, y), the kink detector along x in every strip of fixed y, and the phase map
+  phi(x, y) where kink lines show.
 """
 
 from .centre_of_mass import com_height, com_height_of
@@ -28,6 +31,7 @@ from .compartments import (
     rescaled_temperature_of,
 )
 from .kinks import Front, KinkResult, detect_kinks, detect_kinks_of, region_labels
+from .layer_map import column_com_height, kink_line_summary, kinks_by_strip, phase_map
 from .periodicity import (
     PeakTest,
     PeriodResult,
@@ -49,6 +53,7 @@ __all__ = [
     "classify_period",
     "classify_signal",
     "classify_trajectory",
+    "column_com_height",
     "com_height",
     "com_height_of",
     "compartment_centres",
@@ -58,6 +63,9 @@ __all__ = [
     "compartment_index",
     "default_transient",
     "detect_kinks",
+    "kink_line_summary",
+    "kinks_by_strip",
+    "phase_map",
     "detect_kinks_of",
     "fit_gaussian_peak",
     "gaussian",

@@ -18,6 +18,7 @@ and out; the physics is in the modules it composes:
 ``walls.py``           bottom and lid impacts
 ``checks.py``          NaN, escape, too-fast checks and the status codes
 ``step.py``            the fused step and the kernels (advance, rebuild, profile)
+``host.py``            the host API both engines share (frames, status, counters)
 =====================  ==========================================================
 
 Geometry sizes, the storage precision and ``rough`` (spin and friction compiled in) are
@@ -43,6 +44,7 @@ from .checks import (
 )
 from .flight import Flight
 from .geometry import Geometry
+from .host import EngineHost
 from .neighbours import PAIRS_PER_PARTICLE, SKIN, PairList
 from .pair_sweep import PairSweep
 from .skin_bound import SkinBound
@@ -58,7 +60,7 @@ __all__ = [
 ]
 
 
-class BatchEngine:
+class BatchEngine(EngineHost):
     """Fields and the fused kernel for ``n_systems`` systems sharing one geometry.
 
     Parameters
@@ -110,53 +112,11 @@ class BatchEngine:
             walls=WallSweep(s, g, flight, bound, candidates), checks=Checks(s, g, flight),
             record=ti.f32 if self.record_dtype == np.float32 else ti.f64)
 
-    def _allocate_frames(self):
-        # Recorded frames, [position, velocity] x particle x (x, z): a NumPy array the kernel
-        # writes into (no copy on the CPU backend, and its length is not compiled into the
-        # kernel); a frame's positions are contiguous, so copying them out is a block copy.
-        B, K, NM = self.B, self.K, self.NM
-        self._frames = np.zeros((B, K, 2, NM, 2), dtype=self.record_dtype)
-        # Spin frames (B, K, NM); a 1-element stand-in for smooth engines, which never write it.
-        self._spin_frames = np.zeros((B, K, NM) if self.rough else (1, 1, 1),
-                                     dtype=self.record_dtype)
-
-    # The fields the driver reads between launches.
-    @property
-    def status(self):
-        return self.state_fields.status
-
-    @property
-    def frames_left(self):
-        return self.state_fields.frames_left
-
     @property
     def n_pairs(self):
         return self.state_fields.n_pairs
 
     # ------------------------------------------------------------------ host API
-    def load(self, systems: list[dict]):
-        """Set per-system state and parameters from dictionaries (see ``simulate``)."""
-        self.state_fields.load(systems)
-
-    def checkpoint(self) -> list[dict]:
-        """Per system, the bookkeeping that continues a run exactly (plain lists, JSON-ready);
-        pass it back as ``system["checkpoint"]`` to ``load`` with the state of ``state()``."""
-        return self.state_fields.checkpoint()
-
-    def advance(self, n_frames: int) -> np.ndarray:
-        """Advance every system by up to ``n_frames`` frames; frames done per system.
-
-        The frame buffer grows to ``n_frames`` if it is shorter (no recompilation).
-        """
-        n_frames = int(n_frames)
-        if n_frames < 1:
-            raise ValueError(f"n_frames = {n_frames} is invalid: it must be >= 1")
-        if n_frames > self.K:
-            self.K = n_frames
-            self._allocate_frames()
-        self._stepper.advance(n_frames, self._frames, self._spin_frames)
-        return self.state_fields.frames_done.to_numpy()
-
     def profile_part(self, part: str, reps: int) -> None:
         """Run one part of a step (``PROFILE_PARTS``) ``reps`` times on system 0's state.
 
@@ -166,25 +126,6 @@ class BatchEngine:
         if part not in PROFILE_PARTS:
             raise ValueError(f"part = {part!r} is invalid: it must be one of {PROFILE_PARTS}")
         self._stepper.profile_part(PROFILE_PARTS.index(part), int(reps))
-
-    def release_frames(self):
-        """Drop the frame buffer (a kept engine then holds no frame memory until it runs)."""
-        self.K = 0
-        self._allocate_frames()
-
-    def frames(self):
-        """Frames of the last ``advance``: position and velocity, (B, K, NM, 2) each, and the
-        angular velocity (B, K, NM) [rad/s] (None for a smooth engine).
-
-        Read-only views of the engine's buffer, valid until the next ``advance``: copy what
-        you keep.
-        """
-        pos, vel = self._frames[:, :, 0], self._frames[:, :, 1]
-        spin = self._spin_frames[:, :self.K] if self.rough else None
-        for view in (pos, vel, spin):
-            if view is not None:
-                view.flags.writeable = False
-        return pos, vel, spin
 
     def state(self):
         """Engine state at each system's present step, float64: position (B, NM, 2) [m],
@@ -203,17 +144,3 @@ class BatchEngine:
     def current_pairs(self, b: int) -> np.ndarray:
         """System ``b``'s pair list as the last step used it (no rebuild), (P, 2) int."""
         return self.state_fields.pairs(b)
-
-    def status_info(self):
-        """Per system: status code, failing particle, value, and step count (NumPy arrays)."""
-        s = self.state_fields
-        return (s.status.to_numpy(), s.status_particle.to_numpy(), s.status_value.to_numpy(),
-                s.step_count.to_numpy())
-
-    def counter_values(self) -> list[dict]:
-        """Per system, every counter by name (``COUNTER_NAMES``)."""
-        return self.state_fields.counter_values()
-
-    def free(self):
-        """Release the fields (the kernels of this engine become unusable)."""
-        self.state_fields.free()

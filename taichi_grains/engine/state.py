@@ -50,7 +50,59 @@ CHECKPOINT_KEYS = ("step",) + tuple(k for k, _ in PARTICLE_KEYS + PAIR_KEYS + SY
 
 
 @ti.data_oriented
-class SystemState:
+class SystemFields:
+    """What the per-system states of both engines share (``SystemState`` here, the spheres'
+    ``engine/spheres/state.SphereState``): the counters, the container's bottom, the parameter
+    store, and freeing the fields. A subclass sets ``B``, ``params``, ``counters``,
+    ``step_count`` and ``_snode_tree``."""
+
+    @ti.func
+    def bump(self, b, k, v):
+        """Add ``v`` to counter ``k`` of system ``b``."""
+        # Plain read-modify-write: `field[...] += v` inside the parallel systems loop would
+        # compile to an atomic (lock-prefixed) update, several times slower.
+        self.counters[b, k] = self.counters[b, k] + v
+
+    @ti.func
+    def bottom_now(self, geometry, b):
+        """The container bottom z_c [m] of system ``b`` at its last completed step (0 if z is
+        periodic)."""
+        zw = 0.0
+        if ti.static(not geometry.periodic_z):
+            t = ti.cast(self.step_count[b], ti.f64) * self.params[b].dt
+            zw = container_z(self.params[b].amplitude, self.params[b].omega, t)
+        return zw
+
+    @ti.kernel
+    def _store_params(self, floats: ti.types.ndarray(), ints: ti.types.ndarray()):
+        # The packed columns of params.pack into the struct's members.
+        for b in range(self.B):
+            for k in ti.static(range(len(params_module.FLOAT_MEMBERS))):
+                ti.static(params_module.member(self.params,
+                                               params_module.FLOAT_MEMBERS[k][0]))[b] = floats[b, k]
+            for k in ti.static(range(len(params_module.INT_MEMBERS))):
+                ti.static(params_module.member(self.params,
+                                               params_module.INT_MEMBERS[k][0]))[b] = ints[b, k]
+
+    def n_particles(self) -> np.ndarray:
+        """Particles per system (B,)."""
+        return self.params.n.to_numpy()
+
+    def counter_values(self) -> list[dict]:
+        """Per system, every counter by name (``COUNTER_NAMES``)."""
+        c = self.counters.to_numpy()
+        return [{name: float(c[b, k]) for k, name in enumerate(COUNTER_NAMES)}
+                for b in range(self.B)]
+
+    def free(self):
+        """Release the fields (kernels that use them become unusable)."""
+        if self._snode_tree is not None:
+            self._snode_tree.destroy()
+            self._snode_tree = None
+
+
+@ti.data_oriented
+class SystemState(SystemFields):
     """Fields of ``n_systems`` systems with up to ``max_particles`` particles each.
 
     ``real`` is the storage precision of positions, velocities and spins (``ti.f64`` or
@@ -134,34 +186,6 @@ class SystemState:
         self.frames_left = vector(ti.i32, B)
         self.frames_done = vector(ti.i32, B)
 
-    @ti.func
-    def bump(self, b, k, v):
-        """Add ``v`` to counter ``k`` of system ``b``."""
-        # Plain read-modify-write: `field[...] += v` inside the parallel systems loop would
-        # compile to an atomic (lock-prefixed) update, several times slower.
-        self.counters[b, k] = self.counters[b, k] + v
-
-    @ti.func
-    def bottom_now(self, geometry, b):
-        """The container bottom z_c [m] of system ``b`` at its last completed step (0 if z is
-        periodic)."""
-        zw = 0.0
-        if ti.static(not geometry.periodic_z):
-            t = ti.cast(self.step_count[b], ti.f64) * self.params[b].dt
-            zw = container_z(self.params[b].amplitude, self.params[b].omega, t)
-        return zw
-
-    @ti.kernel
-    def _store_params(self, floats: ti.types.ndarray(), ints: ti.types.ndarray()):
-        # The packed columns of params.pack into the struct's members.
-        for b in range(self.B):
-            for k in ti.static(range(len(params_module.FLOAT_MEMBERS))):
-                ti.static(params_module.member(self.params,
-                                               params_module.FLOAT_MEMBERS[k][0]))[b] = floats[b, k]
-            for k in ti.static(range(len(params_module.INT_MEMBERS))):
-                ti.static(params_module.member(self.params,
-                                               params_module.INT_MEMBERS[k][0]))[b] = ints[b, k]
-
     # ------------------------------------------------------------------ host side
     def load(self, systems: list[dict]):
         """Set per-system state and parameters from host dicts (``BatchEngine.load``)."""
@@ -200,10 +224,6 @@ class SystemState:
         self.n_pairs.fill(-1)  # forces a neighbour-list build on the first step
         self.n_wall.fill(-1)  # and a wall-candidate list
         self.restore([s.get("checkpoint") for s in systems])
-
-    def n_particles(self) -> np.ndarray:
-        """Particles per system (B,)."""
-        return self.params.n.to_numpy()
 
     def checkpoint(self) -> list[dict]:
         """Per system, the bookkeeping that continues a run exactly (plain lists, JSON-ready)."""
@@ -260,19 +280,7 @@ class SystemState:
             return self.w.to_numpy().astype(np.float64)
         return np.zeros((self.B, self.NM))
 
-    def counter_values(self) -> list[dict]:
-        """Per system, every counter by name (``COUNTER_NAMES``)."""
-        c = self.counters.to_numpy()
-        return [{name: float(c[b, k]) for k, name in enumerate(COUNTER_NAMES)}
-                for b in range(self.B)]
-
     def pairs(self, b: int) -> np.ndarray:
         """System ``b``'s pair list as the last step used it, (P, 2) int."""
         m = max(int(self.n_pairs.to_numpy()[b]), 0)
         return np.column_stack([self.pair_p.to_numpy()[b, :m], self.pair_q.to_numpy()[b, :m]])
-
-    def free(self):
-        """Release the fields (kernels that use them become unusable)."""
-        if self._snode_tree is not None:
-            self._snode_tree.destroy()
-            self._snode_tree = None

@@ -30,7 +30,38 @@ PROFILE_PARTS = ("rebase", "build", "pair sweep", "walls", "checks", "step")
 
 
 @ti.data_oriented
-class Stepper:
+class FrameLoop:
+    """The kernel both engines run (this module's ``Stepper``, the spheres' ``SphereStepper``):
+    frames of ``steps_per_frame`` steps, each checked and recorded. A subclass provides ``s``
+    (the state), ``checks``, ``step(b)`` and ``_record(b, k, out, spin_out)``."""
+
+    @ti.kernel
+    def advance(self, n_frames: ti.i32, out: ti.types.ndarray(ndim=5),
+                spin_out: ti.types.ndarray()):
+        """Advance every system by up to ``n_frames`` frames, recorded into ``out`` (B, K, 2,
+        NM, dim) and, for rough engines, ``spin_out`` (B, K, NM) in 2D, (B, K, NM, 3) in 3D."""
+        s = self.s
+        # One thread per system, dynamically scheduled (block_dim=1): systems differ in cost.
+        ti.loop_config(block_dim=1)
+        for b in range(s.B):
+            done = 0
+            todo = ti.min(n_frames, s.frames_left[b])
+            for k in range(todo):
+                if s.status[b] == STATUS_OK:
+                    for _ in range(s.params[b].steps_per_frame):
+                        if s.status[b] == STATUS_OK:
+                            self.step(b)
+                    if s.status[b] == STATUS_OK:
+                        self.checks.all(b)
+                    if s.status[b] == STATUS_OK:
+                        self._record(b, k, out, spin_out)
+                        done += 1
+            s.frames_done[b] = done
+            s.frames_left[b] = s.frames_left[b] - done
+
+
+@ti.data_oriented
+class Stepper(FrameLoop):
     """The kernels of one engine: ``advance`` (frames), ``rebuild_lists``, ``profile_part``.
 
     ``parts`` holds the physics modules: ``state``, ``geometry``, ``flight``, ``bound``
@@ -106,30 +137,6 @@ class Stepper:
             out[b, k, 1, i, 1] = ti.cast(vz, self.rec)
             if ti.static(s.rough):
                 spin_out[b, k, i] = ti.cast(s.w[b, i], self.rec)
-
-    @ti.kernel
-    def advance(self, n_frames: ti.i32, out: ti.types.ndarray(ndim=5),
-                spin_out: ti.types.ndarray(ndim=3)):
-        """Advance every system by up to ``n_frames`` frames, recorded into ``out`` (B, K, 2,
-        NM, 2) and, for rough engines, ``spin_out`` (B, K, NM)."""
-        s = self.s
-        # One thread per system, dynamically scheduled (block_dim=1): systems differ in cost.
-        ti.loop_config(block_dim=1)
-        for b in range(s.B):
-            done = 0
-            todo = ti.min(n_frames, s.frames_left[b])
-            for k in range(todo):
-                if s.status[b] == STATUS_OK:
-                    for _ in range(s.params[b].steps_per_frame):
-                        if s.status[b] == STATUS_OK:
-                            self.step(b)
-                    if s.status[b] == STATUS_OK:
-                        self.checks.all(b)
-                    if s.status[b] == STATUS_OK:
-                        self._record(b, k, out, spin_out)
-                        done += 1
-            s.frames_done[b] = done
-            s.frames_left[b] = s.frames_left[b] - done
 
     @ti.kernel
     def rebuild_lists(self):

@@ -22,9 +22,12 @@ from .snapshot import draw_snapshot, render_snapshot, render_snapshots_stack
 from .spectra import render_spectra, render_spectra_of
 from .temperature import render_temperature, render_temperature_of
 from .time_space import render_time_space, render_time_space_of
+from .top_view import draw_phase_map, draw_top_view
 from .video import DiskRasterizer, render_video
 
 __all__ = [
+    "draw_phase_map",
+    "draw_top_view",
     "DiskRasterizer",
     "draw_fronts",
     "draw_region_labels",

@@ -25,6 +25,11 @@ per trajectory frame, is:
 * on frame 0, ``taichi_grains/config_json`` holds the provenance JSON as uint8 bytes; its
   ``figure`` entry names the ``frame``, the ``mapping``, the ``box`` and the ``margin`` δ.
 
+Spheres in three dimensions (a config with a ``depth``): ``configuration.dimensions`` = 3, box
+[L_x, L_y', L_box, 0, 0, 0] with GSD (x, y, z) = (x - L_x/2, y - L_y/2, z - offset) and the
+offset of the chosen frame as above; L_y' = L_y if y is periodic, else L_y + 2 δ (front and back
+walls, padded like the vertical); ``particles.velocity`` = (v_x, v_y, v_z).
+
 All lengths stay in SI (metres). GSD stores float32.
 """
 
@@ -70,13 +75,19 @@ def export_gsd(traj: Trajectory, path: str | os.PathLike, every: int = 1,
     c = traj.config
     n = traj.n_particles
     l_box = box_height(c)
-    mapping = ("x - L_x/2, z - z_c - L_z/2, 0" if frame == "container"
-               else "x - L_x/2, z - L_z/2, 0")
+    three = traj.dim == 3
+    vertical = "z - z_c - L_z/2" if frame == "container" else "z - L_z/2"
+    if three:
+        l_y = c.depth if c.periodic_y else c.depth + 2.0 * box_margin(c)
+        box = [c.width, l_y, l_box]
+        mapping = (f"x - L_x/2, y - L_y/2, {vertical}; 3D box [L_x, L_y', L_box] padded in z"
+                   + ("" if c.periodic_y else " and y") + ", not periodic through the walls")
+    else:
+        box = [c.width, l_box, 0.0]
+        mapping = (f"x - L_x/2, {vertical}, 0; 2D box [L_x, L_box, 0] padded in y, not periodic"
+                   " through the bottom or lid")
     doc = provenance(traj, extra={"kind": "gsd", "every": int(every), "frame": frame,
-                                  "mapping": mapping + "; 2D box [L_x, L_box, 0] padded in y,"
-                                  " not periodic through the bottom or lid",
-                                  "box": [c.width, l_box, 0.0],
-                                  "margin": box_margin(c)})
+                                  "mapping": mapping, "box": box, "margin": box_margin(c)})
     blob = np.frombuffer(provenance_json(doc).encode(), dtype=np.uint8)
     container_v = traj.container_velocity
     path = os.fspath(path)
@@ -85,8 +96,8 @@ def export_gsd(traj: Trajectory, path: str | os.PathLike, every: int = 1,
             for k in range(0, traj.n_frames, int(every)):
                 snap = gsd.hoomd.Frame()
                 snap.configuration.step = k
-                snap.configuration.dimensions = 2
-                snap.configuration.box = [c.width, l_box, 0.0, 0.0, 0.0, 0.0]
+                snap.configuration.dimensions = 3 if three else 2
+                snap.configuration.box = [*box, 0.0, 0.0, 0.0]
                 p = traj.position[k].astype(np.float64)
                 pos = np.zeros((n, 3), dtype=np.float32)
                 pos[:, 0] = np.mod(p[:, 0], c.width) - 0.5 * c.width
@@ -94,9 +105,14 @@ def export_gsd(traj: Trajectory, path: str | os.PathLike, every: int = 1,
                 edge = pos[:, 0] >= np.float32(0.5 * c.width)
                 pos[edge, 0] -= np.float32(c.width)
                 offset = 0.5 * c.height + (traj.container_z[k] if frame == "container" else 0.0)
-                pos[:, 1] = p[:, 1] - offset
                 vel = np.zeros((n, 3), dtype=np.float32)
-                vel[:, :2] = traj.velocity[k]
+                if three:
+                    pos[:, 1] = p[:, 1] - 0.5 * c.depth
+                    pos[:, 2] = p[:, 2] - offset
+                    vel[:] = traj.velocity[k]
+                else:
+                    pos[:, 1] = p[:, 1] - offset
+                    vel[:, :2] = traj.velocity[k]
                 snap.particles.N = n
                 snap.particles.types = ["A"]
                 snap.particles.typeid = np.zeros(n, dtype=np.uint32)

@@ -1,9 +1,9 @@
 """``SphereEngine``: B independent systems of spheres in three dimensions, one fused kernel.
 
-The host API is that of the two-dimensional ``BatchEngine`` (engine/batch.py), so the driver
-runs either: ``load``, ``advance``, ``frames``, ``state``, ``checkpoint``, ``status_info``,
-``counter_values``, ``free``. Frames and states have three components (x, y, z). The modules
-it composes:
+The host API is that of the two-dimensional ``BatchEngine`` (engine/host.EngineHost, shared),
+so the driver runs either: ``load``, ``advance``, ``frames``, ``state``, ``checkpoint``,
+``status_info``, ``counter_values``, ``free``. Frames and states have three components
+(x, y, z). The modules it composes:
 
 =====================  ==========================================================
 ``geometry.py``        the cell L_x x depth x L_z, its wraps and minimum image
@@ -25,6 +25,7 @@ cell list (engine/cell_list.py).
 import numpy as np
 import taichi as ti
 
+from ..host import EngineHost
 from ..neighbours import SKIN
 from .checks import SphereChecks
 from .drift import Drift
@@ -42,7 +43,7 @@ PAIRS_PER_SPHERE = 24
 CELL_CAPACITY = 32
 
 
-class SphereEngine:
+class SphereEngine(EngineHost):
     """Fields and the fused kernel for ``n_systems`` sphere systems sharing one cell.
 
     Parameters
@@ -87,54 +88,6 @@ class SphereEngine:
             walls=SphereWalls(s, g), checks=SphereChecks(s, g),
             record=ti.f32 if self.record_dtype == np.float32 else ti.f64)
 
-    def _allocate_frames(self):
-        B, K, NM = self.B, self.K, self.NM
-        self._frames = np.zeros((B, K, 2, NM, 3), dtype=self.record_dtype)
-        self._spin_frames = np.zeros((B, K, NM, 3) if self.rough else (1, 1, 1, 3),
-                                     dtype=self.record_dtype)
-
-    @property
-    def status(self):
-        return self.state_fields.status
-
-    @property
-    def frames_left(self):
-        return self.state_fields.frames_left
-
-    def load(self, systems: list[dict]):
-        """Set per-system state and parameters from dictionaries (the driver's)."""
-        self.state_fields.load(systems)
-
-    def checkpoint(self) -> list[dict]:
-        """Per system, the bookkeeping that continues a run exactly (plain lists)."""
-        return self.state_fields.checkpoint()
-
-    def advance(self, n_frames: int) -> np.ndarray:
-        """Advance every system by up to ``n_frames`` frames; frames done per system."""
-        n_frames = int(n_frames)
-        if n_frames < 1:
-            raise ValueError(f"n_frames = {n_frames} is invalid: it must be >= 1")
-        if n_frames > self.K:
-            self.K = n_frames
-            self._allocate_frames()
-        self._stepper.advance(n_frames, self._frames, self._spin_frames)
-        return self.state_fields.frames_done.to_numpy()
-
-    def release_frames(self):
-        """Drop the frame buffer until the next run."""
-        self.K = 0
-        self._allocate_frames()
-
-    def frames(self):
-        """Frames of the last ``advance``: position and velocity (B, K, NM, 3) and spin
-        (B, K, NM, 3) or None; read-only views valid until the next ``advance``."""
-        pos, vel = self._frames[:, :, 0], self._frames[:, :, 1]
-        spin = self._spin_frames[:, :self.K] if self.rough else None
-        for view in (pos, vel, spin):
-            if view is not None:
-                view.flags.writeable = False
-        return pos, vel, spin
-
     def state(self):
         """Position (B, NM, 3) [m], velocity (B, NM, 3) [m/s], spin (B, NM, 3) [rad/s] at each
         system's present step, float64."""
@@ -144,17 +97,3 @@ class SphereEngine:
         """Rebuild the lists now and return system ``b``'s listed pairs, (P, 2) int."""
         self._stepper.rebuild_lists()
         return self.state_fields.cells.pairs(b)
-
-    def status_info(self):
-        """Per system: status code, failing particle, value, and step count."""
-        s = self.state_fields
-        return (s.status.to_numpy(), s.status_particle.to_numpy(), s.status_value.to_numpy(),
-                s.step_count.to_numpy())
-
-    def counter_values(self) -> list[dict]:
-        """Per system, every counter by name."""
-        return self.state_fields.counter_values()
-
-    def free(self):
-        """Release the fields."""
-        self.state_fields.free()

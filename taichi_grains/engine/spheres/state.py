@@ -15,8 +15,7 @@ import taichi as ti
 from .. import params as params_module
 from ..cell_list import CellList
 from ..checks import STATUS_OK
-from ..geometry import container_z
-from ..state import COUNTER_NAMES
+from ..state import COUNTER_NAMES, SystemFields
 
 # The bookkeeping besides r, v, w that the next step depends on, restored bit for bit: the
 # step count, the positions at the last build and the pair list in its order.
@@ -24,7 +23,7 @@ CHECKPOINT_KEYS = ("step", "built", "build_position", "mean_shift", "pair_p", "p
 
 
 @ti.data_oriented
-class SphereState:
+class SphereState(SystemFields):
     """Fields of ``n_systems`` systems with up to ``max_particles`` spheres each in
     ``geometry`` (``CellGeometry``); ``real`` is the storage precision of r, v and w (all
     arithmetic is f64); ``reach`` [m] the cell list's pair distance."""
@@ -71,31 +70,6 @@ class SphereState:
         self._snode_tree = fb.finalize()
         self.cells.load_table()
 
-    @ti.func
-    def bump(self, b, k, v):
-        """Add ``v`` to counter ``k`` of system ``b`` (no atomic: one thread per system)."""
-        self.counters[b, k] = self.counters[b, k] + v
-
-    @ti.func
-    def bottom_now(self, geometry, b):
-        """The container bottom z_c [m] of system ``b`` at its present step (0 if z is
-        periodic)."""
-        zw = 0.0
-        if ti.static(not geometry.periodic_z):
-            t = ti.cast(self.step_count[b], ti.f64) * self.params[b].dt
-            zw = container_z(self.params[b].amplitude, self.params[b].omega, t)
-        return zw
-
-    @ti.kernel
-    def _store_params(self, floats: ti.types.ndarray(), ints: ti.types.ndarray()):
-        for b in range(self.B):
-            for k in ti.static(range(len(params_module.FLOAT_MEMBERS))):
-                ti.static(params_module.member(self.params,
-                                               params_module.FLOAT_MEMBERS[k][0]))[b] = floats[b, k]
-            for k in ti.static(range(len(params_module.INT_MEMBERS))):
-                ti.static(params_module.member(self.params,
-                                               params_module.INT_MEMBERS[k][0]))[b] = ints[b, k]
-
     # ------------------------------------------------------------------ host side
     def load(self, systems: list[dict]):
         """Set per-system state and parameters from host dicts (``SphereEngine.load``):
@@ -131,10 +105,6 @@ class SphereState:
         self.frames_left.from_numpy(frames)
         self.frames_done.fill(0)
         self.restore([s.get("checkpoint") for s in systems])
-
-    def n_particles(self) -> np.ndarray:
-        """Particles per system (B,)."""
-        return self.params.n.to_numpy()
 
     def checkpoint(self) -> list[dict]:
         """Per system, the bookkeeping that continues a run exactly (plain lists)."""
@@ -196,15 +166,3 @@ class SphereState:
                 else np.zeros((self.B, self.NM, 3)))
         return (self.pos.to_numpy().astype(np.float64), self.vel.to_numpy().astype(np.float64),
                 spin)
-
-    def counter_values(self) -> list[dict]:
-        """Per system, every counter by name (``COUNTER_NAMES``)."""
-        c = self.counters.to_numpy()
-        return [{name: float(c[b, k]) for k, name in enumerate(COUNTER_NAMES)}
-                for b in range(self.B)]
-
-    def free(self):
-        """Release the fields (kernels that use them become unusable)."""
-        if self._snode_tree is not None:
-            self._snode_tree.destroy()
-            self._snode_tree = None

@@ -17,14 +17,16 @@ so results are bitwise reproducible whatever the thread count.
 
 import taichi as ti
 
-from ..checks import CHECK_EVERY, STATUS_OK, STATUS_PAIR_OVERFLOW
+from ..checks import CHECK_EVERY, STATUS_PAIR_OVERFLOW
 from ..geometry import container_v, container_z
 from ..state import Counter
+from ..step import FrameLoop
 
 
 @ti.data_oriented
-class SphereStepper:
-    """The kernels of one sphere engine: ``advance`` (frames) and ``rebuild_lists``."""
+class SphereStepper(FrameLoop):
+    """The kernels of one sphere engine: ``advance`` (frames, engine/step.FrameLoop) and
+    ``rebuild_lists``."""
 
     def __init__(self, *, state, geometry, drift, pair_sweep, walls, checks, record):
         self.s = state
@@ -81,29 +83,6 @@ class SphereStepper:
                 out[b, k, 1, i, a] = ti.cast(s.vel[b, i][a], self.rec)
                 if ti.static(s.rough):
                     spin_out[b, k, i, a] = ti.cast(s.spin[b, i][a], self.rec)
-
-    @ti.kernel
-    def advance(self, n_frames: ti.i32, out: ti.types.ndarray(ndim=5),
-                spin_out: ti.types.ndarray(ndim=4)):
-        """Advance every system by up to ``n_frames`` frames, recorded into ``out`` (B, K, 2,
-        NM, 3) and, for rough engines, ``spin_out`` (B, K, NM, 3)."""
-        s = self.s
-        ti.loop_config(block_dim=1)
-        for b in range(s.B):
-            done = 0
-            todo = ti.min(n_frames, s.frames_left[b])
-            for k in range(todo):
-                if s.status[b] == STATUS_OK:
-                    for _ in range(s.params[b].steps_per_frame):
-                        if s.status[b] == STATUS_OK:
-                            self.step(b)
-                    if s.status[b] == STATUS_OK:
-                        self.checks.all(b)
-                    if s.status[b] == STATUS_OK:
-                        self._record(b, k, out, spin_out)
-                        done += 1
-            s.frames_done[b] = done
-            s.frames_left[b] = s.frames_left[b] - done
 
     @ti.kernel
     def rebuild_lists(self):
