@@ -88,10 +88,14 @@ SCENES = {
                         ("fig5_time_space.png", "fig5_time_space_closure.png")),
     "fig6_temperature": ("Fig. 6: the rescaled granular temperature", ()),
     "kink_scan": ("Period tripling and kinks along Γ", ("kink_scan.png",)),
+    "layer_3d": ("Beyond the paper: kink lines in a wide layer of spheres",
+                 ("layer_3d_dry_closure.png", "layer_3d_wet_closure.png")),
     "model_closure": ("The closure study",
                       ("model_closure_temperatures.png", "model_closure_predictions.png")),
     "paper": ("The whole paper in one command", ()),
     "paper_comparison": ("The numbers to compare with the paper", ()),
+    "thin_cell": ("The paper's thin cell: spheres as a closure member",
+                  ("thin_cell_temperatures.png",)),
     "video": ("A video of one run", ()),
 }
 """Every scene script, its gallery title and its committed renders (tests/test_docs.py checks
@@ -99,9 +103,11 @@ that each script of scenes/ is here and each render exists)."""
 
 SCENE_REPORTS = {
     "kink_scan": "kink_scan.md",
+    "layer_3d": "layer_3d.md",
     "model_closure": "model_closure.md",
     "paper": "paper_timing.md",
     "paper_comparison": "paper_comparison.md",
+    "thin_cell": "thin_cell.md",
 }
 """The committed Markdown report a scene writes, linked from its page."""
 

@@ -429,3 +429,38 @@ def test_haff_forms_are_consistent():
     assert haff_temperature(tau0, t0, tau0) == pytest.approx(t0 / 4)
     assert sonine_a2(0.9) == pytest.approx(-0.027, abs=5e-4)
     assert sonine_a2(0.95) == pytest.approx(-0.019, abs=5e-4)
+
+
+def test_rough_sphere_collision_in_3d_keeps_momentum_and_the_contact_angular_momentum():
+    from taichi_grains.reference import rough_pair_collision_3d
+
+    rng = np.random.default_rng(5)
+    n = rng.normal(size=(200, 3))
+    n /= np.linalg.norm(n, axis=1, keepdims=True)
+    v_i, v_j, w_i, w_j = (rng.normal(size=(200, 3)) for _ in range(4))
+    q, a = 0.4, 1.0
+    out = rough_pair_collision_3d(n, v_i, v_j, w_i, w_j, a, 1.0, 1e6, 1.0, q)
+    np.testing.assert_allclose(out[0] + out[1], v_i + v_j, atol=1e-12)
+
+    def ang(vi, vj, wi, wj):  # about the contact point, per mass
+        return np.cross(a * n, vi) + np.cross(-a * n, vj) + q * a * a * (wi + wj)
+
+    np.testing.assert_allclose(ang(*out), ang(v_i, v_j, w_i, w_j), atol=1e-12)
+
+    def energy(vi, vj, wi, wj):
+        return 0.5 * np.sum(vi**2 + vj**2, 1) + 0.5 * q * a * a * np.sum(wi**2 + wj**2, 1)
+
+    # beta = 1, e_n = 1: every impact keeps the energy.
+    np.testing.assert_allclose(energy(*out), energy(v_i, v_j, w_i, w_j), rtol=1e-12)
+
+
+@pytest.mark.parametrize("beta0", [0.0, 1.0])
+def test_3d_spin_ratio_by_sampling_equals_the_kinetic_theory_closed_form(beta0):
+    """Two independent references for the rough 3D gas: binary collisions sampled (NumPy) and
+    the closed form of the homogeneous cooling state; beta = 1 is equipartition, R = 1."""
+    from taichi_grains.reference import cooling_spin_ratio_3d, rough_gas_spin_ratio_3d
+
+    closed = rough_gas_spin_ratio_3d(beta0)
+    assert cooling_spin_ratio_3d(beta0, n_samples=1_000_000) == pytest.approx(closed, rel=0.006)
+    if beta0 == 1.0:
+        assert closed == pytest.approx(1.0, rel=1e-12)

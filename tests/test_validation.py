@@ -105,3 +105,32 @@ def test_cooling_rough_gas_spin_ratio_matches_binary_collision_sampling(beta0):
                       / (c.mass * np.mean(v**2)))
     expected = cooling_spin_ratio(beta0, q=0.4)
     assert np.mean(ratios) == pytest.approx(expected, rel=0.06)
+
+
+@pytest.mark.parametrize("beta0", [0.0, 0.35])
+def test_cooling_rough_sphere_gas_in_3d_reaches_the_kinetic_theory_spin_ratio(beta0):
+    """The 3D twin of the test above: spheres in a periodic cube at volume fraction 0.1, normally
+    elastic, constant beta (mu = 1e6); R = I<w_k^2>/(m<v_k^2>) relaxes to the homogeneous
+    cooling state's value (``reference.rough_gas_spin_ratio_3d``: 0.400 at beta = 0, 0.615 at
+    0.35; sampled binary collisions give the same to 0.3 %)."""
+    from taichi_grains.reference import rough_gas_spin_ratio_3d
+
+    n, phi, duration = 1000, 0.1, 0.6
+    side = (n * np.pi * D**3 / 6 / phi) ** (1 / 3)
+    ratios = []
+    for seed in (1, 2):
+        c = tg.SimulationConfig(
+            n_particles=n, width=side, depth=side, height=side, periodic_y=True,
+            periodic_z=True, gamma=0.0, gravity=0.0, restitution=tg.ConstantRestitution(1.0),
+            rest_velocity=0.0, friction=tg.CoulombFriction(1e6, beta0),
+            frequency=1.0 / duration, frames_per_cycle=60, duration=duration, dt=5e-6,
+            seed=seed)
+        pos, _ = tg.placement.initial_state(c)
+        vel = np.random.default_rng(seed).normal(0.0, np.sqrt(T_PER_MASS), (n, 3))
+        vel -= vel.mean(axis=0)
+        traj = tg.simulate(c, initial_state=tg.InitialState(pos, vel), record_dtype=np.float64)
+        late = traj.time > 0.25
+        v = traj.velocity[late] - traj.velocity[late].mean(axis=1, keepdims=True)
+        ratios.append(c.moment_of_inertia * np.mean(traj.angular_velocity[late] ** 2)
+                      / (c.mass * np.mean(v**2)))
+    assert np.mean(ratios) == pytest.approx(rough_gas_spin_ratio_3d(beta0), rel=0.06)

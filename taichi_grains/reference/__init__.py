@@ -39,9 +39,12 @@ from .kinetic import (
 )
 from .rough import (
     cooling_spin_ratio,
+    cooling_spin_ratio_3d,
     rough_beta,
     rough_energy_change,
+    rough_gas_spin_ratio_3d,
     rough_pair_collision,
+    rough_pair_collision_3d,
     rough_wall_energy_change,
 )
 from .single_particle import (
@@ -69,6 +72,9 @@ __all__ = [
     "contact_time",
     "contact_value",
     "cooling_spin_ratio",
+    "cooling_spin_ratio_3d",
+    "rough_gas_spin_ratio_3d",
+    "rough_pair_collision_3d",
     "container_motion",
     "enskog_frequency",
     "haff_inverse_time",

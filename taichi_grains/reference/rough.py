@@ -100,3 +100,77 @@ def cooling_spin_ratio(beta0: float, q: float = 0.4, e_n: float = 1.0, mu: float
         return np.mean(weight * de_tr) / 2.0 - np.mean(weight * de_rot) / ratio
 
     return float(brentq(imbalance, 1e-4, 1e2, xtol=1e-10))
+
+
+def rough_pair_collision_3d(n, v_i, v_j, w_i, w_j, radius, e_n, mu, beta0, q):
+    """Post-impact (v_i', v_j', w_i', w_j') of two equal rough spheres in three dimensions;
+    broadcasts over leading axes (docs/model.md#rough-spheres-in-three-dimensions).
+
+    ``n`` (..., 3) unit normal from j to i, ``v`` and ``w`` (..., 3) [m/s], [rad/s]. The
+    contact points' slip is s = g_t - a (w_i + w_j) x n; g_n' = -e_n g_n and s' = -beta s,
+    with beta = min(beta0, -1 + mu (1 + e_n)(1 + 1/q) ``|g_n| / |s|``); each sphere's spin
+    changes by the torque of the tangential impulse about its centre.
+    """
+    n = np.asarray(n, float)
+    g = np.asarray(v_i, float) - np.asarray(v_j, float)
+    w_sum = np.asarray(w_i, float) + np.asarray(w_j, float)
+    g_n = np.sum(g * n, axis=-1)
+    slip = g - g_n[..., None] * n - radius * np.cross(w_sum, n)
+    s_len = np.linalg.norm(slip, axis=-1)
+    beta = rough_beta(g_n, s_len, e_n, mu, beta0, q)
+    # Impulse per mass on i, from g_n' = -e g_n and s' = -beta s (equal masses: 1/2 each).
+    p = (-0.5 * (1.0 + e_n) * g_n)[..., None] * n - (
+        0.5 * q / (1.0 + q) * (1.0 + beta))[..., None] * slip
+    # Torque of P at the contact point -a n of i: I dw_i = (-a n) x (m p).
+    dw = np.cross(-radius * n, p) / (q * radius * radius)
+    return v_i + p, v_j - p, w_i + dw, w_j + dw
+
+
+def cooling_spin_ratio_3d(beta0: float, q: float = 0.4, e_n: float = 1.0, mu: float = 1e6,
+                          n_samples: int = 400_000, seed: int = 1) -> float:
+    """The steady R = I<w_k^2> / (m<v_k^2>) of a homogeneously cooling rough gas of spheres
+    in three dimensions [-], by sampling binary collisions as ``cooling_spin_ratio`` does in
+    2D: Maxwellian pairs, the normal uniform on the sphere, each collision weighted by its rate
+    ``|g_n|`` (3 translational and 3 rotational degrees of freedom per sphere)."""
+    rng = np.random.default_rng(seed)
+    a = 1.0
+    v = rng.normal(size=(2, n_samples, 3))
+    z = rng.normal(size=(2, n_samples, 3))
+    n = rng.normal(size=(n_samples, 3))
+    n /= np.linalg.norm(n, axis=-1, keepdims=True)
+    g_n = np.sum((v[0] - v[1]) * n, axis=-1)
+    hit = g_n < 0
+    v, z, n, weight = v[:, hit], z[:, hit], n[hit], -g_n[hit]
+    inertia = q * a * a
+
+    def imbalance(ratio):
+        w = z * np.sqrt(ratio / inertia)
+        vi, vj, wi, wj = rough_pair_collision_3d(n, v[0], v[1], w[0], w[1], a, e_n, mu, beta0,
+                                                 q)
+        de_tr = 0.5 * np.sum(vi**2 + vj**2 - v[0] ** 2 - v[1] ** 2, axis=-1)
+        de_rot = 0.5 * inertia * np.sum(wi**2 + wj**2 - w[0] ** 2 - w[1] ** 2, axis=-1)
+        # Energies per pair: translation 2 x 3/2, rotation 2 x 3 ratio / 2.
+        return np.mean(weight * de_tr) / 3.0 - np.mean(weight * de_rot) / (3.0 * ratio)
+
+    return float(brentq(imbalance, 1e-4, 1e2, xtol=1e-10))
+
+
+def rough_gas_spin_ratio_3d(beta: float, q: float = 0.4, e_n: float = 1.0) -> float:
+    """The same steady ratio R = T_rot / T_tr (temperatures per degree of freedom) of a gas of
+    rough spheres with constant beta, in closed form: the kinetic theory of the homogeneous
+    cooling state (Huthmann & Zippelius, PRE 56, R6275 (1997); Luding, Huthmann, McNamara &
+    Zippelius, PRE 58, 3416 (1998)) gives, with eta_t = q (1 + beta) / (2 (1 + q)),
+
+        dT_tr/dt = G T_tr^(1/2) (-A T_tr + B T_rot),  dT_rot/dt = G T_tr^(1/2) (B T_tr - C T_rot),
+        A = (1 - e_n^2)/4 + eta_t (1 - eta_t),  B = eta_t^2 / q,  C = (eta_t/q)(1 - eta_t/q),
+
+    written here per degree of freedom (3 and 3 for spheres), and R is steady where both decay
+    at the same rate: B R^2 + (C - A) R - B = 0. ``cooling_spin_ratio_3d`` samples the same
+    ratio from binary collisions; the two agree to 0.3 % (tests/test_reference.py), and
+    beta = 1, e_n = 1 gives R = 1 (equipartition)."""
+    eta = q * (1.0 + beta) / (2.0 * (1.0 + q))
+    big_a = 0.25 * (1.0 - e_n**2) + eta * (1.0 - eta)
+    big_b = eta * eta / q
+    big_c = eta / q * (1.0 - eta / q)
+    k = big_c - big_a
+    return float((-k + np.sqrt(k * k + 4.0 * big_b * big_b)) / (2.0 * big_b))
