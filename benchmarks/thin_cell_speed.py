@@ -48,7 +48,8 @@ def main(argv=None):
             print(f"round {r + 1} {name:>7}: {wall / args.duration:.3f} wall-s per simulated s"
                   f" ({traj.metadata['counters']['list_rebuilds']:.0f} list builds)", flush=True)
     ref = statistics.median(times["2D"])
-    print(f"\n{args.law}, {args.model} model, {args.rounds} rounds x {args.duration:g} s, one core:")
+    print(f"\n{args.law}, {args.model} model, {args.rounds} rounds x {args.duration:g} s,"
+          " one core:")
     for name, _ in geometries:
         med = statistics.median(times[name])
         print(f"  {name:>7}: median {med:.3f} wall-s per simulated s, {med / ref:.2f}x the 2D"
