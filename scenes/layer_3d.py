@@ -17,7 +17,7 @@ Outputs (``renders/``): ``layer_3d_{dry,wet}.png`` (top view of the last frame c
 height, and the phase map of the last analysis window), ``layer_3d.md`` and ``.json`` (T~, the
 period test of the whole layer, the fronts per strip, their count and speed).
 
-    python scenes/layer_3d.py                 # 2 runs x 3 s of 28 000 spheres, ~30 min, 2 cores
+    python scenes/layer_3d.py                 # 2 runs x 2.5 s of 28 000 spheres, 2 cores
     python scenes/layer_3d.py --quick         # smoke test into renders/quick/
 """
 
@@ -41,7 +41,7 @@ from taichi_grains.render.metadata import new_figure, save_figure
 D = 0.8e-3  # [m]
 SPHERES_PER_D2 = 3.5  # the 2D layer's 700 disks per 200 d of floor
 COLUMN = 4.0  # column side [d] (the paper's compartment width)
-LAYER_DURATION = 3.0  # [s] (28 000 spheres: the paper's 7 s would take over an hour here)
+LAYER_DURATION = 2.5  # [s] (28 000 spheres: the paper's 7 s would take over an hour here)
 
 
 def layer_config(law: str, model: str, quick: bool, duration: float, seed: int):
