@@ -250,3 +250,44 @@ def test_placement_in_three_dimensions_has_no_overlap_and_stays_inside(placement
     assert pos[:, 2].min() >= A and pos[:, 2].max() <= c.height - A
     tree = cKDTree(pos + [0, c.depth, c.height], boxsize=[c.width, 4 * c.depth, 4 * c.height])
     assert not tree.query_pairs(D)
+
+
+@pytest.mark.parametrize("name", ["run.npz", "run.h5"])
+def test_files_keep_three_components_and_the_spins(tmp_path, name):
+    c = cell(n_particles=3, duration=0.002, friction=tg.CoulombFriction(0.5, 0.35))
+    t = np.arange(c.n_frames) * c.frame_interval
+    rng = np.random.default_rng(1)
+    pos = rng.uniform(0, 1e-3, (t.size, 3, 3)).astype(np.float32)
+    spin = rng.normal(size=(t.size, 3, 3)).astype(np.float32)
+    run = tg.Trajectory(t, pos, 2 * pos, np.zeros(t.size), c, {"note": 1},
+                        pos[-1].astype(float), pos[-1].astype(float), spin,
+                        spin[-1].astype(float))
+    run.save(tmp_path / name)
+    back = tg.Trajectory.load(tmp_path / name)
+    assert back.config == c and back.dim == 3
+    for field in ("position", "velocity", "angular_velocity"):
+        assert np.array_equal(getattr(back, field), getattr(run, field))
+    assert np.array_equal(back.final_angular_velocity, run.final_angular_velocity)
+    part = tg.Trajectory.load(tmp_path / name, frames=slice(1, 3))
+    assert part.position.shape == (2, 3, 3) and part.angular_velocity.shape == (2, 3, 3)
+
+
+def test_the_command_line_simulates_spheres_into_hdf5(tmp_path):
+    import subprocess
+    import sys
+
+    out = tmp_path / "cell.h5"
+    proc = subprocess.run([sys.executable, "-m", "taichi_grains", "simulate", "--n-particles",
+                           "40", "--width", str(20 * D), "--depth", str(6 * D), "--height",
+                           str(14 * D), "--gamma", "0", "--law", "constant", "--e", "1",
+                           "--rest-velocity", "0", "--duration", "0.02",
+                           "--frames-per-cycle", "100", "--out", str(out), "--no-progress"],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    traj = tg.Trajectory.load(out)
+    assert traj.position.shape == (traj.n_frames, 40, 3) and traj.config.depth == 6 * D
+    assert traj.metadata["complete"]
+    bad = subprocess.run([sys.executable, "-m", "taichi_grains", "simulate", "--periodic-y",
+                          "--duration", "0.01", "--out", str(tmp_path / "x.h5")],
+                         capture_output=True, text=True, timeout=300)
+    assert bad.returncode == 2 and "periodic_y = True is invalid" in bad.stderr

@@ -41,7 +41,8 @@ Layout of an HDF5 trajectory (all SI units, lab frame):
   ``status``, ``message``, and ``header_digest`` (SHA-256 of config_json, metadata_json and
   n_frames; a reader refuses a file whose header does not match it);
 * datasets ``time`` (F,) and ``container_z`` (F,) float64, ``position`` and ``velocity``
-  (F, N, 2) and, for rough spheres, ``angular_velocity`` (F, N) in the recording dtype
+  (F, N, 2) ((F, N, 3) for spheres) and, for rough spheres, ``angular_velocity`` (F, N)
+  ((F, N, 3)) in the recording dtype
   (float32 by default), chunked along frames (about 1 MiB a chunk), gzip level 4 + shuffle,
   and a Fletcher-32 checksum on every chunk (so a damaged chunk is an error, not silently
   wrong values; files without them still load);
@@ -390,9 +391,11 @@ class TrajectoryWriter:
                        "shuffle": compression is not None, "fletcher32": True}
             if compression is None:
                 filters = {"fletcher32": True}
-            shapes = {"position": (n, 2), "velocity": (n, 2)}
+            dim = config.dim
+            shapes = {"position": (n, dim), "velocity": (n, dim)}
             if config.rough:
-                shapes["angular_velocity"] = (n,)
+                # Spins about y in 2D, vectors in 3D.
+                shapes["angular_velocity"] = (n,) if dim == 2 else (n, 3)
             for name, shape in shapes.items():
                 f.create_dataset(name, shape=(0, *shape), maxshape=(None, *shape),
                                  chunks=(self.chunk_frames, *shape), dtype=self.dtype, **filters)
@@ -428,8 +431,9 @@ class TrajectoryWriter:
 
     def append(self, position, velocity, angular_velocity=None, *, first_frame: int | None = None,
                time=None, container_z=None) -> None:
-        """Append frames (F, N, 2) positions [m] and velocities [m/s] and, for rough spheres,
-        (F, N) spins [rad/s]; then flush the file.
+        """Append frames (F, N, 2) positions [m] and velocities [m/s] ((F, N, 3) for spheres in
+        three dimensions) and, for rough spheres, (F, N) spins [rad/s] ((F, N, 3)); then flush
+        the file.
 
         ``first_frame``, if given, must be the number of frames written so far (frames arrive
         in order, as from ``tg.stream``). ``time`` [s] and ``container_z`` [m] default to
@@ -447,21 +451,23 @@ class TrajectoryWriter:
         pos = np.asarray(position)
         vel = np.asarray(velocity)
         m = pos.shape[0] if pos.ndim == 3 else -1
+        dim = c.dim
         for name, value in (("position", pos), ("velocity", vel)):
-            if value.shape != (m, c.n_particles, 2):
+            if value.shape != (m, c.n_particles, dim):
                 raise ConfigError(f"TrajectoryWriter.append: {name} has shape {value.shape}, but"
-                                  f" it must be (frames, n_particles, 2) = (F, {c.n_particles},"
-                                  " 2).")
+                                  f" it must be (frames, n_particles, {dim}) = (F,"
+                                  f" {c.n_particles}, {dim}).")
         spin = None
+        spin_shape = (m, c.n_particles) if dim == 2 else (m, c.n_particles, 3)
         if c.rough:
             if angular_velocity is None:
-                spin = np.zeros((m, c.n_particles), self.dtype)
+                spin = np.zeros(spin_shape, self.dtype)
             else:
                 spin = np.asarray(angular_velocity)
-                if spin.shape != (m, c.n_particles):
+                if spin.shape != spin_shape:
                     raise ConfigError(f"TrajectoryWriter.append: angular_velocity has shape"
-                                      f" {spin.shape}, but it must be (frames, n_particles) ="
-                                      f" ({m}, {c.n_particles}).")
+                                      f" {spin.shape}, but it must be {spin_shape} (frames,"
+                                      " n_particles, and 3 components in three dimensions).")
         elif angular_velocity is not None and np.any(np.asarray(angular_velocity)):
             raise ConfigError("TrajectoryWriter.append: non-zero angular_velocity for smooth"
                               " spheres (config.friction is None): spins are stored only for"
@@ -508,9 +514,11 @@ class TrajectoryWriter:
             for name in (*FRAME_ARRAYS, *SERIES):
                 if name in f and f[name].shape[0] != n:
                     f[name].resize(n, axis=0)  # drop rows of an interrupted append
-            for name, value, shape in (("final_position", final_position, (-1, 2)),
-                                       ("final_velocity", final_velocity, (-1, 2)),
-                                       ("final_angular_velocity", final_angular_velocity, (-1,))):
+            dim = self.config.dim
+            for name, value, shape in (("final_position", final_position, (-1, dim)),
+                                       ("final_velocity", final_velocity, (-1, dim)),
+                                       ("final_angular_velocity", final_angular_velocity,
+                                        (-1,) if dim == 2 else (-1, 3))):
                 if value is None:
                     continue
                 value = np.asarray(value, dtype=np.float64)
