@@ -107,3 +107,58 @@ def test_the_offline_cache_keeps_every_kernel_the_suite_and_scenes_prepare():
     cfg = impl.current_cfg()
     assert cfg.offline_cache and cfg.offline_cache_max_size_of_files == OFFLINE_CACHE_BYTES
     assert OFFLINE_CACHE_BYTES >= 4 * 150 * 1024**2 and OFFLINE_CACHE_BYTES < 2**31
+
+
+_COMPILE_AND_EXIT = r"""
+import sys
+import taichi as ti
+from taichi_grains.engine import backend
+
+backend.init()
+x = ti.field(ti.f64, 64)
+
+
+@ti.kernel
+def fill():
+    for i in range(64):
+        x[i] = ti.sin(i * 0.001) * 3.0
+
+
+fill()
+print("compiled", flush=True)
+"""
+
+
+def test_a_process_writes_its_kernels_to_the_cache_only_under_the_dump_lock(tmp_path):
+    """Taichi writes a process's new kernels into the offline cache when it ends, and drops
+    them if another process holds the cache's own lock at that moment (two xdist workers ending
+    together). engine/backend.finalize makes the end wait for ``DUMP_LOCK_NAME`` instead: while
+    this test holds it, a child that compiled a kernel cannot end; once it is released, the
+    child ends and its kernel is in the cache."""
+    import os
+    import subprocess
+    import sys
+    import time
+
+    from filelock import FileLock
+
+    from taichi_grains.engine.backend import DUMP_LOCK_NAME
+
+    cache = tmp_path / "cache"
+    folder = cache / "ti_offline_cache_v1"
+    folder.mkdir(parents=True)
+    script = tmp_path / "child.py"  # Taichi reads a kernel's source from its file
+    script.write_text(_COMPILE_AND_EXIT)
+    lock = FileLock(str(folder / DUMP_LOCK_NAME))
+    with lock:
+        child = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE,
+                                 stderr=subprocess.PIPE, text=True,
+                                 env=dict(os.environ, TAICHI_GRAINS_CACHE=str(cache)))
+        lines = iter(child.stdout.readline, "")
+        assert any(line.strip() == "compiled" for line in lines)
+        time.sleep(2.0)
+        assert child.poll() is None  # waits for the lock at exit
+        assert not list(folder.glob("*.tic"))  # and has written nothing yet
+    out, err = child.communicate(timeout=120)
+    assert child.returncode == 0, err
+    assert list(folder.glob("*.tic")) and "failed" not in err

@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import atexit
 import os
 import time
 
 import taichi as ti
+from filelock import FileLock, Timeout
 
 from . import source_positions
 
@@ -59,6 +61,44 @@ def remove_stale_cache_lock(cache_dir: str, now: float | None = None) -> bool:
     return True
 
 
+# Taichi writes the kernels a process compiled into the offline cache when its program ends,
+# holding the cache's lock file only briefly and giving up if another process holds it: two
+# processes ending together (the two pytest-xdist workers, a sweep's processes) then lose one's
+# new kernels, and the next run compiles them again (measured 2026-12-20: "Lock ... failed" at
+# the end of a suite run on a fresh cache). So each process ends Taichi itself, at exit, one
+# after another under a lock of our own (docs/performance.md, trap 15).
+DUMP_LOCK_NAME = "taichi_grains_dump.lock"
+DUMP_LOCK_SECONDS = 300.0
+_exit_hook_registered = False
+
+
+def finalize(wait: float = DUMP_LOCK_SECONDS) -> bool:
+    """End Taichi now (its fields and kernels become invalid), writing this process's new
+    kernels to the offline cache while holding ``DUMP_LOCK_NAME`` (at most ``wait`` [s]);
+    returns whether it ended Taichi. Runs at exit by itself; a later ``init`` starts anew."""
+    global _current, _generation
+    if _current is None:
+        return False
+    try:
+        if _current["offline_cache"]:
+            with FileLock(os.path.join(_cache_dir(), DUMP_LOCK_NAME), timeout=wait):
+                ti.reset()
+        else:
+            ti.reset()
+    except Timeout:
+        return False  # another process holds it for long: Taichi's own exit writes, as before
+    _current = None
+    _generation += 1
+    return True
+
+
+def _finalize_at_exit():
+    try:
+        finalize()
+    except Exception:  # noqa: BLE001 - at exit a failed cache write must not fail the run
+        pass
+
+
 def init(arch: str = "cpu", threads: int | None = None, offline_cache: bool = True,
          debug: bool = False) -> dict:
     """Initialise the Taichi backend for taichi_grains.
@@ -92,6 +132,12 @@ def init(arch: str = "cpu", threads: int | None = None, offline_cache: bool = Tr
         ti.reset()
     if offline_cache:
         remove_stale_cache_lock(_cache_dir())
+        os.makedirs(_cache_dir(), exist_ok=True)
+    global _exit_hook_registered
+    if not _exit_hook_registered:
+        # Registered after Taichi's own exit handlers, so it runs before them (atexit is LIFO).
+        atexit.register(_finalize_at_exit)
+        _exit_hook_registered = True
     source_positions.install()  # seconds less per new engine (engine/source_positions.py)
     kwargs = dict(
         arch=_ARCHES[arch],
