@@ -201,7 +201,7 @@ def write_report(md_path: str, table, thin, merged, note, meta) -> None:
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--quick", action="store_true",
-                   help="smoke test: 100 spheres, one depth, 0.6 s, 1 seed")
+                   help="smoke test: 100 spheres, one depth, 0.45 s, 1 seed")
     p.add_argument("--out-dir", default=None,
                    help="outputs (default renders/, or renders/quick/ with --quick)")
     p.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3])
@@ -211,7 +211,7 @@ def main(argv=None) -> int:
     data_dir = os.path.join(out_dir, "thin_cell")
     os.makedirs(data_dir, exist_ok=True)
     tg.init("cpu", threads=os.cpu_count() or 1)
-    duration = 0.6 if args.quick else 7.0
+    duration = 0.45 if args.quick else 7.0
     transient = 0.2 if args.quick else analysis.default_transient(70.0)
     seeds = args.seeds[:1] if args.quick else args.seeds
     depths = (1.25,) if args.quick else DEPTHS

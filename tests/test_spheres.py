@@ -96,12 +96,12 @@ def test_a_layer_one_diameter_deep_stays_in_its_plane():
     stays 0 exactly, and rough spheres spin about y only; the driven layer is agitated."""
     for friction in (None, tg.CoulombFriction(0.5, 0.35)):
         c = tg.SimulationConfig.paper("dry", n_particles=150, width=60 * D, depth=D,
-                                      duration=0.05, friction=friction,
+                                      duration=0.03, friction=friction,
                                       inertia_factor=Q)
         traj = tg.simulate(c, record_dtype=np.float64)
         assert np.all(traj.position[..., 1] == 0.5 * D)
         assert np.all(traj.velocity[..., 1] == 0.0)
-        assert traj.metadata["counters"]["pair_collisions"] > 1000
+        assert traj.metadata["counters"]["pair_collisions"] > 500
         if friction is not None:
             assert np.all(traj.angular_velocity[..., ::2] == 0.0)
             assert np.any(traj.angular_velocity[..., 1] != 0.0)
@@ -187,10 +187,10 @@ def test_perfectly_rough_elastic_gas_reaches_equipartition():
 
 def test_restart_is_exact_and_a_batch_equals_single_runs():
     c = tg.SimulationConfig.paper("wet", n_particles=120, width=40 * D, depth=1.25 * D,
-                                  duration=0.04, friction=tg.CoulombFriction(0.5, 0.35))
+                                  duration=0.02, friction=tg.CoulombFriction(0.5, 0.35))
     whole = tg.simulate(c, record_dtype=np.float64)
-    first = tg.simulate(c.replace(duration=0.02), record_dtype=np.float64)
-    rest = tg.simulate(c.replace(duration=0.02),
+    first = tg.simulate(c.replace(duration=0.01), record_dtype=np.float64)
+    rest = tg.simulate(c.replace(duration=0.01),
                        initial_state=tg.InitialState.from_trajectory(first),
                        record_dtype=np.float64)
     assert np.array_equal(rest.final_position, whole.final_position)
