@@ -291,3 +291,19 @@ def test_the_command_line_simulates_spheres_into_hdf5(tmp_path):
                           "--duration", "0.01", "--out", str(tmp_path / "x.h5")],
                          capture_output=True, text=True, timeout=300)
     assert bad.returncode == 2 and "periodic_y = True is invalid" in bad.stderr
+
+
+@pytest.mark.validation  # two 3 s runs of the reference point
+def test_a_cell_one_diameter_deep_gives_the_2d_engines_temperature_at_the_reference_point():
+    """Smooth spheres in a cell d deep are disks (every normal in the plane): T~ of the sphere
+    engine and of the 2D engine agree within their seed spread (0.001 dry, 0.02 wet over 7 s;
+    the thin-cell study measured 1.972 and 1.488 against the 2D 1.971 and 1.504)."""
+    from taichi_grains.analysis import rescaled_temperature_of
+
+    for law, tolerance in (("dry", 0.01), ("wet", 0.05)):
+        c = tg.SimulationConfig.paper(law, duration=3.0)
+        temps = []
+        for config in (c, c.replace(depth=D)):
+            traj = tg.simulate(config)
+            temps.append(float(np.nanmean(rescaled_temperature_of(traj)[traj.time > 0.5])))
+        assert temps[1] == pytest.approx(temps[0], rel=tolerance), (law, temps)
