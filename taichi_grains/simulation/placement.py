@@ -198,22 +198,10 @@ def check_checkpoint(config: SimulationConfig, cp) -> None:
     n = config.n_particles
 
     def bad(what: str):
-        raise ConfigError(f"InitialState.checkpoint {what}: it is not the engine bookkeeping of a"
-                          f" run of this config ({n} particles; a damaged file, or another"
-                          " run's). Continue from the run's own file with"
-                          " InitialState.from_trajectory, or drop the checkpoint (the"
-                          " continuation is then not bit for bit).")
+        raise placement_3d.checkpoint_refusal(n, what, "engine bookkeeping", "particles")
 
-    if not isinstance(cp, dict):
-        bad(f"is a {type(cp).__name__}, not a dict")
-    missing = [k for k in CHECKPOINT_FIELDS if k not in cp]
-    if missing:
-        bad(f"lacks {missing}")
+    placement_3d.check_checkpoint_head(cp, CHECKPOINT_FIELDS, bad)
     step = cp["step"]
-    if not isinstance(step, (int, np.integer)) or isinstance(step, bool) or step < 0:
-        bad(f"has step = {step!r} (an integer >= 0)")
-    if not isinstance(cp.get("built", True), bool):
-        bad(f"has built = {cp['built']!r} (True or False)")
     origin = cp["origin_step"]
     if (not isinstance(origin, (int, np.integer)) or isinstance(origin, bool) or origin < 0
             or origin > step):

@@ -177,27 +177,38 @@ CHECKPOINT_FIELDS = ("step", "built", "build_position", "mean_shift", "pair_p", 
 PAIRS_PER_SPHERE = 24
 
 
-def check_checkpoint(c, cp) -> None:
-    """``ConfigError`` unless ``cp`` is bookkeeping a sphere run of ``c`` could have written."""
-    n = c.n_particles
+def checkpoint_refusal(n: int, what: str, engine: str, bodies: str) -> ConfigError:
+    """The ``ConfigError`` for a checkpoint that ``what`` (a damaged or foreign one) of a run of
+    ``n`` ``bodies`` in ``engine`` (shared by the 2D and the sphere engine's checks)."""
+    return ConfigError(f"InitialState.checkpoint {what}: it is not the {engine} of a run of"
+                       f" this config ({n} {bodies}; a damaged file, or another run's). Continue"
+                       " from the run's own file with InitialState.from_trajectory, or drop the"
+                       " checkpoint (the continuation is then not bit for bit).")
 
-    def bad(what: str):
-        raise ConfigError(f"InitialState.checkpoint {what}: it is not the sphere engine's"
-                          f" bookkeeping of a run of this config ({n} spheres; a damaged file,"
-                          " or another run's). Continue from the run's own file with"
-                          " InitialState.from_trajectory, or drop the checkpoint (the"
-                          " continuation is then not bit for bit).")
 
+def check_checkpoint_head(cp, fields, bad) -> None:
+    """What every checkpoint must be: a dict with ``fields``, an integer step >= 0, and a
+    boolean ``built`` where present; ``bad(what)`` raises."""
     if not isinstance(cp, dict):
         bad(f"is a {type(cp).__name__}, not a dict")
-    missing = [k for k in CHECKPOINT_FIELDS if k not in cp]
+    missing = [k for k in fields if k not in cp]
     if missing:
         bad(f"lacks {missing}")
     step = cp["step"]
     if not isinstance(step, (int, np.integer)) or isinstance(step, bool) or step < 0:
         bad(f"has step = {step!r} (an integer >= 0)")
-    if not isinstance(cp["built"], bool):
+    if not isinstance(cp.get("built", True), bool):
         bad(f"has built = {cp['built']!r} (True or False)")
+
+
+def check_checkpoint(c, cp) -> None:
+    """``ConfigError`` unless ``cp`` is bookkeeping a sphere run of ``c`` could have written."""
+    n = c.n_particles
+
+    def bad(what: str):
+        raise checkpoint_refusal(n, what, "sphere engine's bookkeeping", "spheres")
+
+    check_checkpoint_head(cp, CHECKPOINT_FIELDS, bad)
     try:
         build = np.asarray(cp["build_position"], dtype=np.float64)
         shift = np.asarray(cp["mean_shift"], dtype=np.float64)
