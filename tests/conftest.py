@@ -61,3 +61,26 @@ def periodic_distances(pos, width, height=None):
     if height is not None:
         d[..., 1] -= height * np.round(d[..., 1] / height)
     return np.hypot(d[..., 0], d[..., 1])
+
+
+@pytest.fixture(autouse=True)
+def restore_the_sigint_handler(request):
+    """Give every test the SIGINT handler it started with. A library that a test drives (a dask
+    cluster, a subprocess helper) may leave its own handler or SIG_IGN behind; the Ctrl-C tests
+    that run after it in the same worker then see no KeyboardInterrupt, and the children they
+    start inherit SIG_IGN (seen in a CI run of 2026-12-20: four Ctrl-C tests failed in one
+    worker, and all pass alone). A test that leaves another handler gets a warning naming it."""
+    import signal
+    import threading
+    import warnings
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    before = signal.getsignal(signal.SIGINT)
+    yield
+    after = signal.getsignal(signal.SIGINT)
+    if after is not before:
+        signal.signal(signal.SIGINT, before)
+        warnings.warn(f"{request.node.nodeid} left the SIGINT handler {after!r} (was"
+                      f" {before!r}); restored", stacklevel=1)
