@@ -65,11 +65,14 @@ def periodic_distances(pos, width, height=None):
 
 @pytest.fixture(autouse=True)
 def restore_the_sigint_handler(request):
-    """Give every test the SIGINT handler it started with. A library that a test drives (a dask
-    cluster, a subprocess helper) may leave its own handler or SIG_IGN behind; the Ctrl-C tests
-    that run after it in the same worker then see no KeyboardInterrupt, and the children they
-    start inherit SIG_IGN (seen in a CI run of 2026-12-20: four Ctrl-C tests failed in one
-    worker, and all pass alone). A test that leaves another handler gets a warning naming it."""
+    """Give every test Python's SIGINT handling as it should be. In a CI run of 2026-12-20 four
+    Ctrl-C tests failed in one xdist worker (SIGINT never reached Python there, and a child the
+    worker started exited 0 on it), while all of them pass alone and in other orders: something
+    earlier in that worker changed SIGINT below Python (a C library's handler, or SIGINT
+    blocked in the thread's mask), where ``signal.getsignal`` does not see it. So each test
+    starts with SIGINT unblocked and Python's own handler installed again (``signal.signal``
+    re-installs it at the C level); a test that leaves another Python handler gets a warning
+    naming it, and the handler it found back."""
     import signal
     import threading
     import warnings
@@ -77,10 +80,16 @@ def restore_the_sigint_handler(request):
     if threading.current_thread() is not threading.main_thread():
         yield
         return
+    if signal.SIGINT in signal.pthread_sigmask(signal.SIG_BLOCK, []):
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, [signal.SIGINT])
+        warnings.warn(f"SIGINT was blocked before {request.node.nodeid}; unblocked",
+                      stacklevel=1)
     before = signal.getsignal(signal.SIGINT)
+    if before is not None:
+        signal.signal(signal.SIGINT, before)  # Python's C-level handler, whatever came before
     yield
     after = signal.getsignal(signal.SIGINT)
-    if after is not before:
+    if after is not before and before is not None:
         signal.signal(signal.SIGINT, before)
         warnings.warn(f"{request.node.nodeid} left the SIGINT handler {after!r} (was"
                       f" {before!r}); restored", stacklevel=1)
