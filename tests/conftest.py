@@ -65,14 +65,15 @@ def periodic_distances(pos, width, height=None):
 
 @pytest.fixture(autouse=True)
 def restore_the_sigint_handler(request):
-    """Give every test Python's SIGINT handling as it should be. In a CI run of 2026-12-20 four
-    Ctrl-C tests failed in one xdist worker (SIGINT never reached Python there, and a child the
-    worker started exited 0 on it), while all of them pass alone and in other orders: something
-    earlier in that worker changed SIGINT below Python (a C library's handler, or SIGINT
-    blocked in the thread's mask), where ``signal.getsignal`` does not see it. So each test
-    starts with SIGINT unblocked and Python's own handler installed again (``signal.signal``
-    re-installs it at the C level); a test that leaves another Python handler gets a warning
-    naming it, and the handler it found back."""
+    """Give every test Python's SIGINT handling, whatever the process inherited. A suite started
+    as a background job of a non-interactive shell (``cmd &``) inherits SIGINT ignored
+    (POSIX: such jobs ignore SIGINT and SIGQUIT), which Python keeps and ``signal.getsignal``
+    does not report; the Ctrl-C tests then see no KeyboardInterrupt, and the children they start
+    ignore SIGINT too (found 2026-12-20: four Ctrl-C tests failed in CI runs started with
+    ``&``, and passed in the foreground). So each test starts with SIGINT unblocked and
+    Python's own handler installed again (``signal.signal`` re-installs it at the C level); a
+    test that leaves another Python handler gets a warning naming it, and the handler it found
+    back."""
     import signal
     import threading
     import warnings
@@ -85,11 +86,12 @@ def restore_the_sigint_handler(request):
         warnings.warn(f"SIGINT was blocked before {request.node.nodeid}; unblocked",
                       stacklevel=1)
     before = signal.getsignal(signal.SIGINT)
-    if before is not None:
-        signal.signal(signal.SIGINT, before)  # Python's C-level handler, whatever came before
+    if before in (signal.SIG_IGN, None):
+        before = signal.default_int_handler  # what an interactive Python has
+    signal.signal(signal.SIGINT, before)  # Python's C-level handler, whatever came before
     yield
     after = signal.getsignal(signal.SIGINT)
-    if after is not before and before is not None:
+    if after is not before:
         signal.signal(signal.SIGINT, before)
         warnings.warn(f"{request.node.nodeid} left the SIGINT handler {after!r} (was"
                       f" {before!r}); restored", stacklevel=1)
