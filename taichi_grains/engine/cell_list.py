@@ -137,8 +137,7 @@ class CellList:
 
     def load_table(self):
         """Put the half-shell table into its field (once, before the first build)."""
-        self.around.from_numpy(np.ascontiguousarray(
-            np.broadcast_to(self._table, self.around.shape)))
+        self.around.from_numpy(self._table)
 
     @ti.func
     def cell_index(self, p):

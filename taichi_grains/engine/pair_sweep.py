@@ -22,7 +22,6 @@ import taichi as ti
 from .friction import spin_factors
 from .laws import impact_restitution
 from .pair_impulse import contact_time, normal_velocity, rough_impulse, smooth_impulse
-from .state import Counter
 
 EPS64 = float(np.finfo(np.float64).eps)
 
@@ -150,9 +149,4 @@ class PairSweep:
                                                          tau, gravity))
         s.speed2[b] = speed2
         s.jump_max[b] = jump
-        s.counters[b, Counter.MAX_OVERLAP] = ti.max(s.counters[b, Counter.MAX_OVERLAP], max_ov)
-        s.bump(b, Counter.OVERLAP_SUM, ov_sum)
-        s.bump(b, Counter.OVERLAP_COUNT, ov_count)
-        s.bump(b, Counter.PAIR_COLLISIONS, n_coll)
-        s.bump(b, Counter.PAIR_VIRIAL, virial)
-        s.bump(b, Counter.PAIR_ENERGY, energy)
+        s.add_sweep_counters(b, max_ov, ov_sum, ov_count, n_coll, virial, energy)

@@ -84,6 +84,20 @@ class SystemFields:
                 ti.static(params_module.member(self.params,
                                                params_module.INT_MEMBERS[k][0]))[b] = ints[b, k]
 
+    @ti.func
+    def add_sweep_counters(self, b, max_overlap, overlap_sum, overlap_count, collisions, virial,
+                           energy):
+        """Add one pair sweep's totals, kept in registers during the sweep, to system ``b``'s
+        counters (largest overlap [m], their sum [m] and count, impulses, virial [m^2/s],
+        energy change per mass [m^2/s^2])."""
+        self.counters[b, Counter.MAX_OVERLAP] = ti.max(self.counters[b, Counter.MAX_OVERLAP],
+                                                       max_overlap)
+        self.bump(b, Counter.OVERLAP_SUM, overlap_sum)
+        self.bump(b, Counter.OVERLAP_COUNT, overlap_count)
+        self.bump(b, Counter.PAIR_COLLISIONS, collisions)
+        self.bump(b, Counter.PAIR_VIRIAL, virial)
+        self.bump(b, Counter.PAIR_ENERGY, energy)
+
     def n_particles(self) -> np.ndarray:
         """Particles per system (B,)."""
         return self.params.n.to_numpy()

@@ -60,9 +60,9 @@ def _ensure_init():
 def geometry_key(c: SimulationConfig):
     # Everything compiled into a kernel: rough spheres get their own (spin) kernel, so the
     # smooth kernel stays exactly what it was.
-    # A third dimension (depth, periodic_y) is another engine; the 2D key stays what it was.
-    key = (c.diameter, c.width, c.height, c.periodic_z, c.precision, c.rough)
-    return key if c.depth is None else key + (c.depth, c.periodic_y)
+    # A depth (spheres in three dimensions) is the sphere engine; None is the 2D one.
+    return (c.diameter, c.width, c.height, c.periodic_z, c.precision, c.rough, c.depth,
+            c.periodic_y)
 
 
 def clear_engines():
@@ -88,7 +88,7 @@ def _borrowed_engine(key, n_systems: int, n_max: int, chunk: int, record_dtype):
         for k in [k for k in _engines if k[0] != backend.generation()]:
             del _engines[k]  # Taichi was re-initialised: those fields are gone
         engine = _engines.pop(full, None)
-    if engine is None and len(key) == 8:
+    if engine is None and key[6] is not None:
         from ..engine.spheres import SphereEngine
 
         engine = SphereEngine(n_systems, n_max, diameter=key[0], width=key[1], depth=key[6],

@@ -15,7 +15,6 @@ from ..friction import spin_factors
 from ..laws import impact_restitution
 from ..pair_impulse import contact_time, normal_velocity, rough_impulse, smooth_impulse
 from ..pair_sweep import EPS64
-from ..state import Counter
 
 
 @ti.data_oriented
@@ -99,9 +98,4 @@ class SpherePairSweep:
                     half = 0.5 * (d - dist)
                     self._move(b, p, half * n)
                     self._move(b, q, -half * n)
-        s.counters[b, Counter.MAX_OVERLAP] = ti.max(s.counters[b, Counter.MAX_OVERLAP], max_ov)
-        s.bump(b, Counter.OVERLAP_SUM, ov_sum)
-        s.bump(b, Counter.OVERLAP_COUNT, ov_count)
-        s.bump(b, Counter.PAIR_COLLISIONS, n_coll)
-        s.bump(b, Counter.PAIR_VIRIAL, virial)
-        s.bump(b, Counter.PAIR_ENERGY, energy)
+        s.add_sweep_counters(b, max_ov, ov_sum, ov_count, n_coll, virial, energy)
