@@ -45,6 +45,22 @@ def keep_prepared_engines():
     driver.ENGINE_CACHE_SIZE = before
 
 
+@pytest.fixture(scope="module", autouse=True)
+def fresh_taichi_per_test_file():
+    """Start Taichi afresh before each test file, so that the kernels a file prepares get the
+    same offline-cache keys in every run. Taichi's key of a kernel includes the ids of the
+    fields' SNodes and SNode trees, which count up through a process's life: the same geometry
+    prepared after other engines gets new keys, misses the cache and is compiled again (about
+    10 s instead of 3 s; docs/performance.md, trap 16). With one file's tests on one worker, in
+    file order (``--dist loadfile``), and a fresh start here, each file prepares its engines
+    from the same ids every run (scenes that start Taichi with other threads included)."""
+    from taichi_grains.engine import backend
+
+    if backend.finalize():
+        backend.init()  # the library's defaults; the file's own kernels run on it
+    yield
+
+
 def gas_config(**changes):
     """A gravity-free still box of 20 d x 14 d, shared by most engine tests (one compile)."""
     base = dict(n_particles=2, width=20 * D, height=14 * D, gamma=0.0, gravity=0.0,

@@ -1,18 +1,25 @@
-"""Smoke tests of the scene scripts: each runs with --quick in a subprocess into a temporary
-directory and must write non-empty, well-formed outputs (PNG / MP4 / Markdown / JSON).
+"""Smoke tests of the scene scripts: each runs with --quick into a temporary directory and must
+write non-empty, well-formed outputs (PNG / MP4 / Markdown / JSON).
 
-The scenes run one after another (one simulation process at a time). Some get fewer seeds or
-Gamma values than their defaults to keep the whole module under ~2 minutes.
+The scenes run one after another in this test process, through each script's ``main(argv)``,
+the way ``scenes/paper.py`` runs them: they share the imports and the prepared engines (a
+subprocess per scene paid ~2 s of imports and ~3 s per engine again). ``paper.py`` itself, the
+newcomer's command, runs as a subprocess. Some scenes get fewer seeds or Gamma values than their
+defaults to keep the whole module under ~2 minutes.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import importlib
 import importlib.util
+import io
 import json
 import os
 import subprocess
 import sys
+from types import SimpleNamespace
 
 import pytest
 
@@ -24,7 +31,7 @@ PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
 
 def run_script(name: str, *args: str) -> subprocess.CompletedProcess:
-    """``python scenes/<name> <args>`` headless; it must exit 0."""
+    """``python scenes/<name> <args>`` headless, in a subprocess; it must exit 0."""
     proc = subprocess.run([sys.executable, os.path.join(SCENES, name), *args], cwd=ROOT,
                           env=dict(os.environ, MPLBACKEND="Agg"), capture_output=True,
                           text=True, timeout=300)
@@ -32,26 +39,29 @@ def run_script(name: str, *args: str) -> subprocess.CompletedProcess:
     return proc
 
 
-def run_scene(name: str, out_dir, *extra: str) -> subprocess.CompletedProcess:
-    cmd = [sys.executable, os.path.join(SCENES, name), "--quick", "--out-dir", str(out_dir),
-           *extra]
-    env = dict(os.environ, MPLBACKEND="Agg")
-    proc = subprocess.run(cmd, check=False, cwd=ROOT, env=env, capture_output=True, text=True,
-                          timeout=600)
-    assert proc.returncode == 0, (f"{name} failed (rc {proc.returncode}):\n{proc.stdout[-3000:]}"
-                                  f"\n{proc.stderr[-3000:]}")
+def run_main(name: str, *args: str) -> SimpleNamespace:
+    """``scenes/<name>``'s ``main(args)`` in this process (as ``paper.py`` runs the scenes); it
+    must return 0 or None. Returns its standard output as ``.stdout``."""
+    if SCENES not in sys.path:
+        sys.path.insert(0, SCENES)  # the scenes import their _common
+    main = importlib.import_module(name.removesuffix(".py")).main
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        rc = main(list(args))
+    assert rc in (None, 0), f"{name} returned {rc}:\n{out.getvalue()[-3000:]}"
+    return SimpleNamespace(stdout=out.getvalue())
+
+
+def run_scene(name: str, out_dir, *extra: str) -> SimpleNamespace:
+    proc = run_main(name, "--quick", "--out-dir", str(out_dir), *extra)
     assert "wrote" in proc.stdout and "finished in" in proc.stdout, proc.stdout
     return proc
 
 
-def run_sweep_scene(name: str, out_dir, *extra: str) -> subprocess.CompletedProcess:
+def run_sweep_scene(name: str, out_dir, *extra: str) -> SimpleNamespace:
     """``run_scene`` for Figs. 3 and 4, whose output option is ``--out`` (and which print no
-    ``finished in``): ``--quick``, headless, exit 0."""
-    cmd = [sys.executable, os.path.join(SCENES, name), "--quick", "--out", str(out_dir), *extra]
-    proc = subprocess.run(cmd, check=False, cwd=ROOT, env=dict(os.environ, MPLBACKEND="Agg"),
-                          capture_output=True, text=True, timeout=600)
-    assert proc.returncode == 0, (f"{name} failed (rc {proc.returncode}):\n{proc.stdout[-3000:]}"
-                                  f"\n{proc.stderr[-3000:]}")
+    ``finished in``): ``--quick``, exit 0."""
+    proc = run_main(name, "--quick", "--out", str(out_dir), *extra)
     assert "wrote" in proc.stdout, proc.stdout
     return proc
 
@@ -137,21 +147,6 @@ def test_fig1_and_fig5_closure_model(tmp_path):
     assert not (tmp_path / "fig1_snapshots.png").exists()  # the stated figure is untouched
 
 
-def test_model_closure_quick_scores_and_predicts(tmp_path):
-    run_script("model_closure.py", "--quick", "--out-dir", str(tmp_path))
-    doc = json.loads((tmp_path / "model_closure.json").read_text())
-    assert doc["meta"]["quick"] and len(doc["closures"]) == 2  # 2 tangential x 1 dry x 1 wet
-    best = doc["closures"][0]
-    assert best["passed"] >= doc["closures"][1]["passed"]
-    assert set(best["checks"]) >= {"period 3 wet", "persistent kinks in wet",
-                                   "no persistent kinks in dry"}
-    assert doc["predictions"] and doc["predictions"][0]["st_c_e_inf"]["final_state_identical"]
-    for name in ("model_closure.md", "model_closure_temperatures.png",
-                 "model_closure_predictions.png"):
-        assert (tmp_path / name).stat().st_size > 1000
-    assert "QUICK" in (tmp_path / "model_closure.md").read_text()
-
-
 def test_paper_one_command_resumes_finished_parts(tmp_path):
     args = ("--quick", "--only", "fig6", "--out-dir", str(tmp_path))
     run_script("paper.py", *args)
@@ -178,7 +173,7 @@ def test_reports_name_paths_relative_to_the_repository(tmp_path, monkeypatch):
 
 
 def test_kink_scan_quick(tmp_path):
-    run_script("kink_scan.py", "--quick", "--out-dir", str(tmp_path))
+    run_main("kink_scan.py", "--quick", "--out-dir", str(tmp_path))
     assert_png(tmp_path / "kink_scan.png")
     text = (tmp_path / "kink_scan.md").read_text()
     assert "stated: periods" in text and "closure: periods" in text
@@ -242,8 +237,23 @@ def test_paper_runs_figs_3_and_4_adaptive_unless_full_grid(tmp_path):
     assert "--adaptive" not in (tmp_path / "paper_timing.md").read_text()
 
 
+def test_model_closure_quick_scores_and_predicts(tmp_path):
+    run_main("model_closure.py", "--quick", "--out-dir", str(tmp_path))
+    doc = json.loads((tmp_path / "model_closure.json").read_text())
+    assert doc["meta"]["quick"] and len(doc["closures"]) == 2  # 2 tangential x 1 dry x 1 wet
+    best = doc["closures"][0]
+    assert best["passed"] >= doc["closures"][1]["passed"]
+    assert set(best["checks"]) >= {"period 3 wet", "persistent kinks in wet",
+                                   "no persistent kinks in dry"}
+    assert doc["predictions"] and doc["predictions"][0]["st_c_e_inf"]["final_state_identical"]
+    for name in ("model_closure.md", "model_closure_temperatures.png",
+                 "model_closure_predictions.png"):
+        assert (tmp_path / name).stat().st_size > 1000
+    assert "QUICK" in (tmp_path / "model_closure.md").read_text()
+
+
 def test_thin_cell_quick_scores_the_cell_and_ranks_it_with_the_2d_closures(tmp_path):
-    run_script("thin_cell.py", "--quick", "--out-dir", str(tmp_path))
+    run_main("thin_cell.py", "--quick", "--out-dir", str(tmp_path))
     doc = json.loads((tmp_path / "thin_cell.json").read_text())
     assert doc["meta"]["quick"] and doc["meta"]["depths"] == [1.25]
     assert {m["tangential"] for m in doc["members"]} == {"smooth, depth 1.25 d",
@@ -256,7 +266,7 @@ def test_thin_cell_quick_scores_the_cell_and_ranks_it_with_the_2d_closures(tmp_p
 
 
 def test_layer_3d_quick_maps_the_phase_over_the_floor(tmp_path):
-    run_script("layer_3d.py", "--quick", "--out-dir", str(tmp_path))
+    run_main("layer_3d.py", "--quick", "--out-dir", str(tmp_path))
     doc = json.loads((tmp_path / "layer_3d.json").read_text())
     assert set(doc["runs"]) == {"dry", "wet"}
     for run in doc["runs"].values():
