@@ -23,7 +23,10 @@ A checkout of another commit: ``git worktree add /tmp/old <commit>`` (remove it 
 the first engine.
 
     python benchmarks/ab_whole_runs.py --a /tmp/old --b . [--law dry] [--rounds 3] [--runs 3]
-        [--duration 7]
+        [--duration 7] [--depth 1.25]
+
+``--depth K`` runs both sides' sphere engine in the paper's thin cell, K d deep (N = 700
+spheres at the same reference point).
 """
 
 from __future__ import annotations
@@ -39,8 +42,11 @@ CHILD = r"""
 import json, sys, time
 import taichi_grains as tg
 law, duration, runs = sys.argv[1], float(sys.argv[2]), int(sys.argv[3])
+depth = float(sys.argv[4]) if len(sys.argv) > 4 else None
 tg.init(threads=1)
 c = tg.SimulationConfig(restitution=tg.DryRestitution() if law == "dry" else tg.WetRestitution())
+if depth is not None:  # the paper's thin cell: spheres between front and back walls
+    c = c.replace(depth=depth * c.diameter)
 tg.simulate(c.replace(duration=0.01))  # the kernel prepared
 walls = []
 for _ in range(runs):
@@ -55,10 +61,13 @@ print(json.dumps({"walls": walls, "package": tg.__file__, "steps": m["steps"],
 """
 
 
-def run_side(checkout: str, law: str, duration: float, runs: int) -> dict:
-    """One process of one checkout: its runs' wall times [s] and counters."""
+def run_side(checkout: str, law: str, duration: float, runs: int,
+             depth: float | None = None) -> dict:
+    """One process of one checkout: its runs' wall times [s] and counters; ``depth`` [d] runs
+    the sphere engine in a cell that deep."""
     env = dict(os.environ, PYTHONPATH=os.path.abspath(checkout))
-    done = subprocess.run([sys.executable, "-c", CHILD, law, str(duration), str(runs)],
+    extra = [] if depth is None else [str(depth)]
+    done = subprocess.run([sys.executable, "-c", CHILD, law, str(duration), str(runs), *extra],
                           env=env, capture_output=True, text=True, cwd="/")
     if done.returncode != 0:
         raise SystemExit(f"the run of checkout {checkout!r} failed:\n{done.stderr[-2000:]}")
@@ -73,7 +82,13 @@ def main() -> None:
     p.add_argument("--rounds", type=int, default=3, help="processes per checkout")
     p.add_argument("--runs", type=int, default=3, help="whole runs per process")
     p.add_argument("--duration", type=float, default=7.0, help="simulated time per run [s]")
+    p.add_argument("--depth", type=float, default=None,
+                   help="spheres in a cell this deep [d] (the sphere engine; both checkouts"
+                        " must have it); default: the 2D engine")
     args = p.parse_args()
+    if args.depth is not None and not args.depth >= 1.0:
+        raise SystemExit(f"--depth = {args.depth} is invalid: a cell holds spheres only if it"
+                         " is at least one diameter deep (>= 1)")
     for name in ("rounds", "runs"):
         if getattr(args, name) < 1:
             raise SystemExit(f"--{name} = {getattr(args, name)} is invalid: it must be >= 1")
@@ -86,11 +101,12 @@ def main() -> None:
                              " taichi_grains/__init__.py")
     walls = {"A": [], "B": []}
     seen = {}
-    print(f"{args.law} paper run, {args.duration:g} s simulated, one thread; {args.rounds}"
+    where = "" if args.depth is None else f" in a cell {args.depth:g} d deep"
+    print(f"{args.law} paper run{where}, {args.duration:g} s simulated, one thread; {args.rounds}"
           f" alternating rounds x {args.runs} runs per process")
     for r in range(args.rounds):
         for key in ("A", "B") if r % 2 == 0 else ("B", "A"):
-            out = run_side(sides[key], args.law, args.duration, args.runs)
+            out = run_side(sides[key], args.law, args.duration, args.runs, args.depth)
             walls[key] += out["walls"]
             seen[key] = out
             print(f"  round {r + 1} {key} ({out['package']}): "

@@ -307,3 +307,19 @@ def test_a_cell_one_diameter_deep_gives_the_2d_engines_temperature_at_the_refere
             traj = tg.simulate(config)
             temps.append(float(np.nanmean(rescaled_temperature_of(traj)[traj.time > 0.5])))
         assert temps[1] == pytest.approx(temps[0], rel=tolerance), (law, temps)
+
+
+def test_a_sphere_too_fast_stops_the_run_and_is_named():
+    """The checks (a screen over all spheres, then the ordered pass) stop a sphere moving more
+    than 0.25 d per step, name it and its speed, and keep the frames before."""
+    c = cell(n_particles=3)
+    limit = 0.25 * D / c.time_step  # [m/s]
+    pos = np.array([[3 * D, 3 * D, 7 * D], [10 * D, 3 * D, 7 * D], [16 * D, 3 * D, 7 * D]])
+    vel = np.zeros((3, 3))
+    vel[1, 0] = 1.5 * limit
+    with pytest.raises(tg.SimulationError) as info:
+        tg.simulate(c, initial_state=tg.InitialState(pos, vel))
+    message = str(info.value)
+    assert "0.25 d in one step" in message and "particle 1," in message
+    assert f"speed {1.5 * limit:.1f} m/s" in message
+    assert info.value.trajectory.n_frames >= 1

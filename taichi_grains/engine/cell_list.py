@@ -19,7 +19,8 @@ One ``CellList`` serves ``n_systems`` systems of a batch: ``build_system`` is th
 the engine calls inside its systems loop; ``build`` is the host entry for one set of positions.
 
 Positions are in [0, L) along periodic axes and in [0, L] between walls; a position outside
-is binned in the nearest cell of a wall axis (the engine's checks catch escapes).
+is binned in the nearest cell of a wall axis (the engine's checks catch escapes), and along a
+periodic axis one outside [-L, 2L) in the nearest end cell.
 """
 
 
@@ -146,9 +147,15 @@ class CellList:
         for a in ti.static(range(self.dim)):
             k = ti.cast(ti.floor(p[a] / self.width[a]), ti.i32)
             if ti.static(self.periodic[a]):
-                k = k % self.shape[a]  # Taichi's % of ints takes the divisor's sign
-            else:
-                k = ti.min(ti.max(k, 0), self.shape[a] - 1)
+                # Along a periodic axis p lies in [0, L) (every move wraps it), so k is in
+                # [0, n] up to rounding, where one conditional step is the modulo, bit for bit
+                # (an integer % cost a third of a build); the clamp keeps anything else (a
+                # NaN, which stops the system) inside the table.
+                if k >= self.shape[a]:
+                    k -= self.shape[a]
+                elif k < 0:
+                    k += self.shape[a]
+            k = ti.min(ti.max(k, 0), self.shape[a] - 1)
             c[a] = k
         return c
 

@@ -39,11 +39,38 @@ class SphereChecks:
 
     @ti.func
     def all(self, b):
-        """Every check on every sphere of system ``b``; the first failure is kept."""
+        """Every check on every sphere of system ``b``; the first failure is kept.
+
+        A branch-free pass (no stores, so the compiler vectorises it; engine/checks.py does the
+        same in 2D) finds whether any sphere fails; only then does the ordered pass name the
+        first one, so the status, sphere and value reported are those of the ordered pass."""
         s = self.s
         prm = s.params[b]
         zw = s.bottom_now(self.g, b)
         dt = prm.dt
+        bad = 0
+        for i in range(prm.n):
+            r = ti.cast(s.pos[b, i], ti.f64)
+            v = ti.cast(s.vel[b, i], ti.f64)
+            ok = (ti.abs(r) < BIG).all() & (ti.abs(v) < BIG).all() & (
+                v.dot(v) * dt * dt <= self.fast2)
+            if ti.static(s.rough):
+                ok = ok & (ti.abs(ti.cast(s.spin[b, i], ti.f64)) < BIG).all()
+            if ti.static(not self.g.periodic_z):
+                height = r[2] - zw
+                ok = ok & (height >= -self.escape_slack) & (
+                    height <= self.g.Lz + self.escape_slack)
+            if ti.static(not self.g.periodic_y):
+                ok = ok & (r[1] >= -self.escape_slack) & (r[1] <= self.g.Ly + self.escape_slack)
+            bad = bad | ti.select(ok, 0, 1)
+        if bad != 0:
+            self._ordered(b, zw, dt)
+
+    @ti.func
+    def _ordered(self, b, zw, dt):
+        """The checks sphere by sphere, in index order; the first failure is kept."""
+        s = self.s
+        prm = s.params[b]
         for i in range(prm.n):
             r = ti.cast(s.pos[b, i], ti.f64)
             v = ti.cast(s.vel[b, i], ti.f64)

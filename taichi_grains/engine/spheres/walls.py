@@ -117,7 +117,24 @@ class SphereWalls:
         # Relative to the bottom and lid a sphere accelerates by -g - z_c'' = -g + omega^2 z_c.
         a_z = -prm.gravity + prm.omega * prm.omega * zw
         for i in range(prm.n):
-            if ti.static(not self.g.periodic_z):
-                self._impact(b, i, 2, zw, vw, a_z, dt, q_ratio, q_mass, 2.0 * spin_pair)
-            if ti.static(not self.g.periodic_y):
-                self._impact(b, i, 1, 0.0, 0.0, 0.0, dt, q_ratio, q_mass, 2.0 * spin_pair)
+            # Most spheres touch no wall: one load of the position screens them out, and only
+            # a sphere inside a wall takes the impacts (which read it again, in the same order
+            # as before, so the result is bit for bit that of testing every wall).
+            if self._inside_a_wall(b, i, zw):
+                if ti.static(not self.g.periodic_z):
+                    self._impact(b, i, 2, zw, vw, a_z, dt, q_ratio, q_mass, 2.0 * spin_pair)
+                if ti.static(not self.g.periodic_y):
+                    self._impact(b, i, 1, 0.0, 0.0, 0.0, dt, q_ratio, q_mass, 2.0 * spin_pair)
+
+    @ti.func
+    def _inside_a_wall(self, b, i, zw):
+        """Whether sphere ``i``'s centre lies outside [low + a, low + L - a] across a wall axis
+        (the ``pen > 0`` of ``_impact``: lo - p > 0 exactly when p < lo)."""
+        r = self.g.r
+        pos = ti.cast(self.s.pos[b, i], ti.f64)
+        inside = False
+        if ti.static(not self.g.periodic_z):
+            inside = (pos[2] < zw + r) | (pos[2] > zw + self.g.Lz - r)
+        if ti.static(not self.g.periodic_y):
+            inside = inside | (pos[1] < 0.0 + r) | (pos[1] > 0.0 + self.g.Ly - r)
+        return inside
