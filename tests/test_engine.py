@@ -195,11 +195,14 @@ def test_verlet_list_between_builds_misses_no_contact(law):
     for _ in range(c.n_frames):
         eng.advance(1)
         state, _, _ = eng.state()
-        listed = {tuple(sorted(p)) for p in eng.current_pairs(0).tolist()}
-        dist = periodic_distances(state[0], c.width)
-        i, j = np.nonzero(np.triu(dist < (1 - 1e-9) * c.diameter, k=1))
-        close = set(zip(i.tolist(), j.tolist()))
-        assert close <= listed, f"unlisted contacts: {sorted(close - listed)[:5]}"
+        # Pairs as codes i * N + j, i < j; a KD-tree periodic in x finds the contacts (z
+        # shifted to be positive, in a box far taller than the cell).
+        listed = np.sort(eng.current_pairs(0), axis=1) @ [c.n_particles, 1]
+        tree = cKDTree(state[0] + [0.0, 1.0], boxsize=[c.width, 1e9])
+        close = tree.query_pairs((1 - 1e-9) * c.diameter, output_type="ndarray")
+        missing = np.setdiff1d(close @ [c.n_particles, 1], listed)
+        assert missing.size == 0, ("unlisted contacts:",
+                                   [divmod(int(k), c.n_particles) for k in missing[:5]])
     counters = eng.counter_values()[0]
     eng.free()
     # Enough impacts and rebuilds for the check to bite (a rebuild threshold of 3 x the skin

@@ -234,12 +234,14 @@ def test_no_pair_outside_the_list_comes_closer_than_the_bound_allows(name):
         pos = eng.state()[0][0, :c.n_particles]
         bound = 2 * (s.travel.to_numpy()[0] + s.jump_max.to_numpy()[0])
         # (It may exceed SKIN d after the sweeps' corrections: the next step then rebuilds.)
-        listed = {tuple(sorted(p)) for p in eng.current_pairs(0)}
+        # Pairs as codes i * N + j with i < j (sets of tuples cost a third of this test).
+        listed = np.sort(eng.current_pairs(0), axis=1) @ [c.n_particles, 1]
         # Periodic in x; z shifted to be positive (no period: a box far taller than the cell).
         tree = cKDTree(pos + [0.0, 1.0], boxsize=[c.width, 1e9])
-        near = tree.query_pairs(reach - bound)
-        missing = near - listed
-        assert not missing, (name, sorted(missing)[:5], bound / c.diameter)
+        near = tree.query_pairs(reach - bound, output_type="ndarray") @ [c.n_particles, 1]
+        missing = np.setdiff1d(near, listed)
+        assert missing.size == 0, (name, [divmod(int(k), c.n_particles) for k in missing[:5]],
+                                   bound / c.diameter)
         checked += len(near)
     rebuilds = s.counters.to_numpy()[0, Counter.LIST_REBUILDS] - builds
     # The scene did test the bound: many pairs, many builds.
