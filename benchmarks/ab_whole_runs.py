@@ -13,8 +13,8 @@ sitting, with the two alternating. This script does that:
   ``WetRestitution()``, the defaults being the paper's reference point: N = 700, 70 Hz,
   Gamma = 30, 7 s), one Taichi thread;
 * it prints every run, the median per checkout, the ratio of the medians (B / A) and whether
-  the two checkouts computed the same trajectory, judged by the run's step count, list builds
-  and pair impacts (equal counters are necessary for bit-identical trajectories, not
+  the two checkouts computed the same trajectory, judged by the run's step count, list builds,
+  pair impacts and wall impacts (equal counters are necessary for bit-identical trajectories, not
   sufficient; ``tests/test_wall_candidates.py`` holds digests for that).
 
 A checkout of another commit: ``git worktree add /tmp/old <commit>`` (remove it afterwards with
@@ -57,7 +57,8 @@ for _ in range(runs):
     del traj
 print(json.dumps({"walls": walls, "package": tg.__file__, "steps": m["steps"],
                   "builds": m["counters"]["list_rebuilds"],
-                  "impacts": m["counters"]["pair_collisions"]}))
+                  "impacts": m["counters"]["pair_collisions"],
+                  "wall_impacts": m["counters"]["wall_collisions"]}))
 """
 
 
@@ -117,11 +118,12 @@ def main() -> None:
         print(f"{key}: median {med[key]:.2f} s ({min(v):.2f}-{max(v):.2f}, {len(v)} runs),"
               f" {med[key] / args.duration:.2f} wall-s per simulated s")
     print(f"B / A = {med['B'] / med['A']:.3f} (A / B = {med['A'] / med['B']:.3f})")
-    same = all(seen["A"][k] == seen["B"][k] for k in ("steps", "builds", "impacts"))
-    print("counters (steps, list builds, pair impacts): "
+    keys = [k for k in ("steps", "builds", "impacts", "wall_impacts")
+            if k in seen["A"] and k in seen["B"]]  # older checkouts print no wall impacts
+    same = all(seen["A"][k] == seen["B"][k] for k in keys)
+    print(f"counters ({', '.join(keys)}): "
           + ("the same" if same else
-             f"DIFFER: A {[seen['A'][k] for k in ('steps', 'builds', 'impacts')]},"
-             f" B {[seen['B'][k] for k in ('steps', 'builds', 'impacts')]}"))
+             f"DIFFER: A {[seen['A'][k] for k in keys]}, B {[seen['B'][k] for k in keys]}"))
 
 
 if __name__ == "__main__":

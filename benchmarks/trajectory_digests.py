@@ -10,7 +10,10 @@ different N in one batch, and a restart from a checkpoint.
     PYTHONPATH=/tmp/old python benchmarks/trajectory_digests.py > old.txt
     PYTHONPATH=. python benchmarks/trajectory_digests.py > new.txt && diff old.txt new.txt
 
-Only public API is used, so any checkout back to engine revision 5 runs it.
+Only public API is used, so any checkout back to engine revision 5 runs it. ``--spheres`` runs
+the sphere engine's cases instead (checkouts with ``SimulationConfig(depth=...)``): the thin
+cell dry and smooth, wet and rough, push with two sweeps, and a wide layer periodic in y in
+f32.
 """
 
 from __future__ import annotations
@@ -67,11 +70,32 @@ def runs(tg):
     yield "restart (rough)", tg.simulate(c, initial_state=state, record_dtype=np.float64)
 
 
+def sphere_runs(tg):
+    paper = tg.SimulationConfig.paper
+    d = 0.8e-3  # [m]
+    cases = {
+        "cell 1.25 d, dry": paper("dry", n_particles=300, width=60 * d, depth=1.25 * d,
+                                  duration=0.15),
+        "cell 1.1 d, closure wet (rough)": paper("wet", "closure", n_particles=300,
+                                                 width=60 * d, depth=1.1 * d, duration=0.15,
+                                                 inertia_factor=0.4),
+        "cell 2 d, dry, push, 2 sweeps": paper("dry", n_particles=300, width=60 * d,
+                                               depth=2 * d, duration=0.1,
+                                               overlap_correction="push", n_sweeps=2),
+        "layer periodic y, rough, f32": paper("dry", "closure", n_particles=400, width=20 * d,
+                                              depth=8 * d, periodic_y=True, duration=0.1,
+                                              inertia_factor=0.4, precision="f32"),
+    }
+    for name, c in cases.items():
+        yield name, tg.simulate(c, record_dtype=np.float64)
+
+
 def main() -> None:
     import taichi_grains as tg
 
+    spheres = "--spheres" in sys.argv[1:]
     tg.init(threads=1)
-    for name, traj in runs(tg):
+    for name, traj in (sphere_runs(tg) if spheres else runs(tg)):
         print(f"{name:28s} {digest(traj)}")
         sys.stdout.flush()
 

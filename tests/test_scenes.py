@@ -11,7 +11,9 @@ defaults to keep the whole module under ~2 minutes.
 from __future__ import annotations
 
 import argparse
+import ast
 import contextlib
+import faulthandler
 import importlib
 import importlib.util
 import io
@@ -26,8 +28,10 @@ import pytest
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SCENES = os.path.join(ROOT, "scenes")
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
-# Never a time limit on a test (the machines are shared and noisy): a scene that hangs is
-# stopped by the subprocess timeout instead.
+# Never a time limit on a test's speed (the machines are shared and noisy): a scene that hangs
+# is stopped by a watchdog instead, the subprocess timeout or, in process, faulthandler, which
+# prints every thread's stack and ends the worker after HANG_SECONDS.
+HANG_SECONDS = 600
 
 
 def run_script(name: str, *args: str) -> subprocess.CompletedProcess:
@@ -46,8 +50,13 @@ def run_main(name: str, *args: str) -> SimpleNamespace:
         sys.path.insert(0, SCENES)  # the scenes import their _common
     main = importlib.import_module(name.removesuffix(".py")).main
     out = io.StringIO()
-    with contextlib.redirect_stdout(out):
-        rc = main(list(args))
+    faulthandler.dump_traceback_later(HANG_SECONDS, exit=True)
+    try:
+        with contextlib.redirect_stdout(out):
+            rc = main(list(args))
+    finally:
+        faulthandler.cancel_dump_traceback_later()
+        sys.stdout.write(out.getvalue()[-3000:])  # pytest shows it if the scene failed
     assert rc in (None, 0), f"{name} returned {rc}:\n{out.getvalue()[-3000:]}"
     return SimpleNamespace(stdout=out.getvalue())
 
@@ -64,6 +73,23 @@ def run_sweep_scene(name: str, out_dir, *extra: str) -> SimpleNamespace:
     proc = run_main(name, "--quick", "--out", str(out_dir), *extra)
     assert "wrote" in proc.stdout, proc.stdout
     return proc
+
+
+def test_every_scene_runs_main_as_a_command():
+    """The scenes run in process here, so their command-line wiring is checked apart: each
+    script ends with ``if __name__ == "__main__":`` calling its ``main`` (read, not run)."""
+    scripts = sorted(f for f in os.listdir(SCENES) if f.endswith(".py") and f != "_common.py")
+    assert len(scripts) >= 13
+    for script in scripts:
+        with open(os.path.join(SCENES, script), encoding="utf-8") as fh:
+            tree = ast.parse(fh.read())
+        last = tree.body[-1]
+        assert isinstance(last, ast.If) and ast.unparse(last.test) == "__name__ == '__main__'", \
+            script
+        calls = [n.func.id for n in ast.walk(last) if isinstance(n, ast.Call)
+                 and isinstance(n.func, ast.Name)]
+        assert "main" in calls, script
+        assert any(isinstance(n, ast.FunctionDef) and n.name == "main" for n in tree.body), script
 
 
 ADAPTIVE_ROLES = {"coarse", "refine", "hint", "end", "flicker"}

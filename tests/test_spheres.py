@@ -311,15 +311,45 @@ def test_a_cell_one_diameter_deep_gives_the_2d_engines_temperature_at_the_refere
 
 def test_a_sphere_too_fast_stops_the_run_and_is_named():
     """The checks (a screen over all spheres, then the ordered pass) stop a sphere moving more
-    than 0.25 d per step, name it and its speed, and keep the frames before."""
+    than 0.25 d per step, name the first such sphere and its speed, and keep the frames
+    before."""
+    import re
+
     c = cell(n_particles=3)
     limit = 0.25 * D / c.time_step  # [m/s]
-    pos = np.array([[3 * D, 3 * D, 7 * D], [10 * D, 3 * D, 7 * D], [16 * D, 3 * D, 7 * D]])
+    # Along x on lines more than d apart in (y, z): the fast spheres meet nothing.
+    pos = np.array([[3 * D, 3 * D, 7 * D], [10 * D, 1.5 * D, 7 * D], [16 * D, 4.5 * D, 10 * D]])
     vel = np.zeros((3, 3))
     vel[1, 0] = 1.5 * limit
+    vel[2, 0] = -2.0 * limit  # faster, but later in index order
     with pytest.raises(tg.SimulationError) as info:
         tg.simulate(c, initial_state=tg.InitialState(pos, vel))
     message = str(info.value)
     assert "0.25 d in one step" in message and "particle 1," in message
-    assert f"speed {1.5 * limit:.1f} m/s" in message
+    speed = float(re.search(r"speed ([0-9.e+-]+) m/s", message).group(1))
+    assert speed == pytest.approx(1.5 * limit, rel=1e-3)
     assert info.value.trajectory.n_frames >= 1
+
+
+def test_a_nan_stops_the_sphere_engine_and_names_the_sphere():
+    """Engine level (the public API validates inputs): a NaN velocity in one sphere stops that
+    system with STATUS_NAN naming it within CHECK_EVERY steps, and a healthy system in the same
+    batch runs on."""
+    from taichi_grains.engine.checks import CHECK_EVERY, STATUS_NAN
+    from taichi_grains.engine.spheres import SphereEngine
+    from taichi_grains.simulation import driver
+
+    c = cell(n_particles=3)
+    pos = np.array([[3 * D, 3 * D, 7 * D], [10 * D, 3 * D, 7 * D], [16 * D, 3 * D, 7 * D]])
+    vel = np.full((3, 3), 0.01)
+    bad = vel.copy()
+    bad[2, 1] = np.nan
+    eng = SphereEngine(2, 3, diameter=D, width=c.width, depth=c.depth, height=c.height,
+                       periodic_y=False, periodic_z=False, precision="f64", chunk_frames=4)
+    eng.load([driver._system_parameters(c, pos, bad), driver._system_parameters(c, pos, vel)])
+    done = eng.advance(4)
+    codes, particles, _, steps = eng.status_info()
+    eng.free()
+    assert done.tolist() == [0, 4]
+    assert codes.tolist() == [STATUS_NAN, 0] and particles[0] == 2
+    assert steps[0] <= CHECK_EVERY

@@ -128,8 +128,8 @@ def init(arch: str = "cpu", threads: int | None = None, offline_cache: bool = Tr
     wanted = {"arch": arch, "threads": threads, "offline_cache": offline_cache, "debug": debug}
     if _current is not None and all(_current[k] == v for k, v in wanted.items()):
         return dict(_current)
-    if _current is not None:
-        ti.reset()
+    if _current is not None and not finalize():
+        ti.reset()  # another process held the dump lock for long: Taichi's own write, as before
     if offline_cache:
         remove_stale_cache_lock(_cache_dir())
         os.makedirs(_cache_dir(), exist_ok=True)
