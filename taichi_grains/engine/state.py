@@ -84,6 +84,31 @@ class SystemFields:
                 ti.static(params_module.member(self.params,
                                                params_module.INT_MEMBERS[k][0]))[b] = ints[b, k]
 
+    @ti.kernel
+    def _start_systems(self, start: ti.types.ndarray(), frames: ti.types.ndarray()):
+        # Every system's bookkeeping at a load, in one kernel: a field's own from_numpy or
+        # fill is a kernel of its own that a new engine prepares first (~15 ms each, 14 of them
+        # per engine; docs/performance.md, trap 14).
+        for b in range(self.B):
+            for k in range(ti.static(len(COUNTER_NAMES))):
+                self.counters[b, k] = 0.0
+            self.step_count[b] = start[b]
+            self.status[b] = STATUS_OK
+            self.status_particle[b] = -1
+            self.status_value[b] = 0.0
+            self.frames_left[b] = frames[b]
+            self.frames_done[b] = 0
+            self._start_system(b, start[b])
+
+    def start_systems(self, systems: list[dict]):
+        """Zero the counters and status of every system and set its step (``start_step``) and
+        the frames to run (``frames``; systems past ``len(systems)`` get none)."""
+        start = np.array([s.get("start_step", 0) for s in systems] + [0] * (self.B - len(systems)),
+                         dtype=np.int64)
+        frames = np.array([s["frames"] for s in systems] + [0] * (self.B - len(systems)),
+                          dtype=np.int32)
+        self._start_systems(start, frames)
+
     @ti.func
     def add_sweep_counters(self, b, max_overlap, overlap_sum, overlap_count, collisions, virial,
                            energy):
@@ -207,7 +232,6 @@ class SystemState(SystemFields):
         pos = np.zeros((B, NM, 2))
         vel = np.zeros((B, NM, 2))
         spin = np.zeros((B, NM))
-        frames = np.zeros(B, dtype=np.int32)
         for b, s in enumerate(systems):
             n = s["n"]
             pos[b, :n] = s["position"]
@@ -216,28 +240,28 @@ class SystemState(SystemFields):
                 if not self.rough:
                     raise ValueError("a smooth engine (rough=False) cannot take spins")
                 spin[b, :n] = s["angular_velocity"]
-            frames[b] = s["frames"]
-        np_real = np.float64 if self.real == ti.f64 else np.float32
-        self.x.from_numpy(pos[:, :, 0].astype(np_real))
-        self.z.from_numpy(pos[:, :, 1].astype(np_real))
-        self.vx.from_numpy(vel[:, :, 0].astype(np_real))
-        self.vz.from_numpy(vel[:, :, 1].astype(np_real))
-        if self.rough:
-            self.w.from_numpy(spin.astype(np_real))
+        self._load_particles(pos, vel, spin)
         self._store_params(*params_module.pack(systems, B))
-        self.counters.fill(0.0)
-        start = np.array([s.get("start_step", 0) for s in systems] + [0] * (B - len(systems)),
-                         dtype=np.int64)
-        self.step_count.from_numpy(start)
-        self.origin_step.from_numpy(start)  # the loaded state is the flight at this step
-        self.status.fill(STATUS_OK)
-        self.status_particle.fill(-1)
-        self.status_value.fill(0.0)
-        self.frames_left.from_numpy(frames)
-        self.frames_done.fill(0)
-        self.n_pairs.fill(-1)  # forces a neighbour-list build on the first step
-        self.n_wall.fill(-1)  # and a wall-candidate list
+        self.start_systems(systems)
         self.restore([s.get("checkpoint") for s in systems])
+
+    @ti.kernel
+    def _load_particles(self, pos: ti.types.ndarray(), vel: ti.types.ndarray(),
+                        spin: ti.types.ndarray()):
+        # float64 in, the storage precision out (round to nearest, as NumPy's astype).
+        for b, i in ti.ndrange(self.B, self.NM):
+            self.x[b, i] = ti.cast(pos[b, i, 0], self.real)
+            self.z[b, i] = ti.cast(pos[b, i, 1], self.real)
+            self.vx[b, i] = ti.cast(vel[b, i, 0], self.real)
+            self.vz[b, i] = ti.cast(vel[b, i, 1], self.real)
+            if ti.static(self.rough):
+                self.w[b, i] = ti.cast(spin[b, i], self.real)
+
+    @ti.func
+    def _start_system(self, b, start):
+        self.origin_step[b] = start  # the loaded state is the flight at this step
+        self.n_pairs[b] = -1  # forces a neighbour-list build on the first step
+        self.n_wall[b] = -1  # and a wall-candidate list
 
     def checkpoint(self) -> list[dict]:
         """Per system, the bookkeeping that continues a run exactly (plain lists, JSON-ready)."""

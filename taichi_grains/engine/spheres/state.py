@@ -14,7 +14,6 @@ import taichi as ti
 
 from .. import params as params_module
 from ..cell_list import CellList
-from ..checks import STATUS_OK
 from ..state import COUNTER_NAMES, SystemFields
 
 # The bookkeeping besides r, v, w that the next step depends on, restored bit for bit: the
@@ -78,7 +77,6 @@ class SphereState(SystemFields):
         pos = np.zeros((B, NM, 3))
         vel = np.zeros((B, NM, 3))
         spin = np.zeros((B, NM, 3))
-        frames = np.zeros(B, dtype=np.int32)
         for b, s in enumerate(systems):
             n = s["n"]
             pos[b, :n] = s["position"]
@@ -87,24 +85,25 @@ class SphereState(SystemFields):
                 if not self.rough:
                     raise ValueError("a smooth engine (rough=False) cannot take spins")
                 spin[b, :n] = s["angular_velocity"]
-            frames[b] = s["frames"]
-        np_real = np.float64 if self.real == ti.f64 else np.float32
-        self.pos.from_numpy(pos.astype(np_real))
-        self.vel.from_numpy(vel.astype(np_real))
-        if self.rough:
-            self.spin.from_numpy(spin.astype(np_real))
+        self._load_particles(pos, vel, spin)
         self._store_params(*params_module.pack(systems, B))
-        self.counters.fill(0.0)
-        start = np.array([s.get("start_step", 0) for s in systems] + [0] * (B - len(systems)),
-                         dtype=np.int64)
-        self.step_count.from_numpy(start)
-        self.built.fill(0)
-        self.status.fill(STATUS_OK)
-        self.status_particle.fill(-1)
-        self.status_value.fill(0.0)
-        self.frames_left.from_numpy(frames)
-        self.frames_done.fill(0)
+        self.start_systems(systems)
         self.restore([s.get("checkpoint") for s in systems])
+
+    @ti.kernel
+    def _load_particles(self, pos: ti.types.ndarray(), vel: ti.types.ndarray(),
+                        spin: ti.types.ndarray()):
+        # float64 in, the storage precision out (round to nearest, as NumPy's astype).
+        for b, i in ti.ndrange(self.B, self.NM):
+            for a in ti.static(range(3)):
+                self.pos[b, i][a] = ti.cast(pos[b, i, a], self.real)
+                self.vel[b, i][a] = ti.cast(vel[b, i, a], self.real)
+                if ti.static(self.rough):
+                    self.spin[b, i][a] = ti.cast(spin[b, i, a], self.real)
+
+    @ti.func
+    def _start_system(self, b, start):
+        self.built[b] = 0  # build the contact list on the first step
 
     def checkpoint(self) -> list[dict]:
         """Per system, the bookkeeping that continues a run exactly (plain lists)."""
