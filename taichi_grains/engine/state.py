@@ -53,8 +53,9 @@ CHECKPOINT_KEYS = ("step",) + tuple(k for k, _ in PARTICLE_KEYS + PAIR_KEYS + SY
 class SystemFields:
     """What the per-system states of both engines share (``SystemState`` here, the spheres'
     ``engine/spheres/state.SphereState``): the counters, the container's bottom, the parameter
-    store, and freeing the fields. A subclass sets ``B``, ``params``, ``counters``,
-    ``step_count`` and ``_snode_tree``."""
+    store, loading, and freeing the fields. A subclass sets ``dim``, ``B``, ``NM``, ``rough``,
+    ``params``, ``counters``, ``step_count``, the status fields and ``_snode_tree``, and
+    provides ``_load_particles``, ``_start_system`` and ``restore``."""
 
     @ti.func
     def bump(self, b, k, v):
@@ -100,14 +101,31 @@ class SystemFields:
             self.frames_done[b] = 0
             self._start_system(b, start[b])
 
-    def start_systems(self, systems: list[dict]):
-        """Zero the counters and status of every system and set its step (``start_step``) and
-        the frames to run (``frames``; systems past ``len(systems)`` get none)."""
-        start = np.array([s.get("start_step", 0) for s in systems] + [0] * (self.B - len(systems)),
+    def load(self, systems: list[dict]):
+        """Set per-system state and parameters from host dicts (the engines' ``load``):
+        ``n``, ``position`` and ``velocity`` (n, dim), ``angular_velocity`` ((n,) in 2D, (n, 3)
+        in 3D, or None), ``frames``, ``start_step``, ``checkpoint`` and the parameters. Systems
+        past ``len(systems)`` get no frames to run."""
+        B, NM = self.B, self.NM
+        pos = np.zeros((B, NM, self.dim))
+        vel = np.zeros((B, NM, self.dim))
+        spin = np.zeros((B, NM) + ((3,) if self.dim == 3 else ()))
+        for b, s in enumerate(systems):
+            n = s["n"]
+            pos[b, :n] = s["position"]
+            vel[b, :n] = s["velocity"]
+            if s.get("angular_velocity") is not None:
+                if not self.rough:
+                    raise ValueError("a smooth engine (rough=False) cannot take spins")
+                spin[b, :n] = s["angular_velocity"]
+        self._load_particles(pos, vel, spin)
+        self._store_params(*params_module.pack(systems, B))
+        start = np.array([s.get("start_step", 0) for s in systems] + [0] * (B - len(systems)),
                          dtype=np.int64)
-        frames = np.array([s["frames"] for s in systems] + [0] * (self.B - len(systems)),
+        frames = np.array([s["frames"] for s in systems] + [0] * (B - len(systems)),
                           dtype=np.int32)
         self._start_systems(start, frames)
+        self.restore([s.get("checkpoint") for s in systems])
 
     @ti.func
     def add_sweep_counters(self, b, max_overlap, overlap_sum, overlap_count, collisions, virial,
@@ -147,6 +165,8 @@ class SystemState(SystemFields):
     ``real`` is the storage precision of positions, velocities and spins (``ti.f64`` or
     ``ti.f32``); all arithmetic is in f64. ``pair_capacity`` is the length of the pair list.
     """
+
+    dim = 2
 
     def __init__(self, n_systems: int, max_particles: int, *, real, rough: bool,
                  pair_capacity: int, n_rows: int):
@@ -226,25 +246,6 @@ class SystemState(SystemFields):
         self.frames_done = vector(ti.i32, B)
 
     # ------------------------------------------------------------------ host side
-    def load(self, systems: list[dict]):
-        """Set per-system state and parameters from host dicts (``BatchEngine.load``)."""
-        B, NM = self.B, self.NM
-        pos = np.zeros((B, NM, 2))
-        vel = np.zeros((B, NM, 2))
-        spin = np.zeros((B, NM))
-        for b, s in enumerate(systems):
-            n = s["n"]
-            pos[b, :n] = s["position"]
-            vel[b, :n] = s["velocity"]
-            if s.get("angular_velocity") is not None:
-                if not self.rough:
-                    raise ValueError("a smooth engine (rough=False) cannot take spins")
-                spin[b, :n] = s["angular_velocity"]
-        self._load_particles(pos, vel, spin)
-        self._store_params(*params_module.pack(systems, B))
-        self.start_systems(systems)
-        self.restore([s.get("checkpoint") for s in systems])
-
     @ti.kernel
     def _load_particles(self, pos: ti.types.ndarray(), vel: ti.types.ndarray(),
                         spin: ti.types.ndarray()):

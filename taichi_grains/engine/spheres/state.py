@@ -27,6 +27,8 @@ class SphereState(SystemFields):
     ``geometry`` (``CellGeometry``); ``real`` is the storage precision of r, v and w (all
     arithmetic is f64); ``reach`` [m] the cell list's pair distance."""
 
+    dim = 3
+
     def __init__(self, n_systems: int, max_particles: int, geometry, *, real, rough: bool,
                  reach: float, cell_capacity: int, pairs_per_particle: int):
         self.B = int(n_systems)
@@ -70,26 +72,6 @@ class SphereState(SystemFields):
         self.cells.load_table()
 
     # ------------------------------------------------------------------ host side
-    def load(self, systems: list[dict]):
-        """Set per-system state and parameters from host dicts (``SphereEngine.load``):
-        ``position`` and ``velocity`` (n, 3), ``angular_velocity`` (n, 3) or None."""
-        B, NM = self.B, self.NM
-        pos = np.zeros((B, NM, 3))
-        vel = np.zeros((B, NM, 3))
-        spin = np.zeros((B, NM, 3))
-        for b, s in enumerate(systems):
-            n = s["n"]
-            pos[b, :n] = s["position"]
-            vel[b, :n] = s["velocity"]
-            if s.get("angular_velocity") is not None:
-                if not self.rough:
-                    raise ValueError("a smooth engine (rough=False) cannot take spins")
-                spin[b, :n] = s["angular_velocity"]
-        self._load_particles(pos, vel, spin)
-        self._store_params(*params_module.pack(systems, B))
-        self.start_systems(systems)
-        self.restore([s.get("checkpoint") for s in systems])
-
     @ti.kernel
     def _load_particles(self, pos: ti.types.ndarray(), vel: ti.types.ndarray(),
                         spin: ti.types.ndarray()):
