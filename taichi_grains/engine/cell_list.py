@@ -96,8 +96,9 @@ class CellList:
         self.cell_of = place(ti.i32, (B, self.n_max))
         self.count = place(ti.i32, (B, self.n_cells))
         self.members = place(ti.i32, (B, self.n_cells, self.cell_capacity))
-        self.pair_p = place(ti.i32, (B, self.max_pairs))
-        self.pair_q = place(ti.i32, (B, self.max_pairs))
+        # One spare slot past the capacity, for the branch-free compaction of build_system.
+        self.pair_p = place(ti.i32, (B, self.max_pairs + 1))
+        self.pair_q = place(ti.i32, (B, self.max_pairs + 1))
         self.n_pairs = ti.field(ti.i32)
         self.overflow = ti.field(ti.i32)
         for f in (self.n_pairs, self.overflow):
@@ -203,17 +204,19 @@ class CellList:
                 if f >= 0:
                     for m in range(self.count[b, f]):
                         j = self.members[b, f, m]
+                        d = self.separation(p, pos[b, j])
                         # In its own cell a pair is met twice: keep it once, j > i.
-                        if j > i or k > 0:
-                            d = self.separation(p, pos[b, j])
-                            if d.dot(d) < r2:
-                                if n_pairs < self.max_pairs:
-                                    self.pair_p[b, n_pairs] = ti.min(i, j)
-                                    self.pair_q[b, n_pairs] = ti.max(i, j)
-                                    n_pairs += 1
-                                else:
-                                    overflow += 1
-        self.n_pairs[b] = n_pairs
+                        hit = (d.dot(d) < r2) & ((j > i) | (k > 0))
+                        # Branch-free compaction (hits are unpredictable): every candidate
+                        # is written to the next free slot, the spare slot max_pairs taking
+                        # those past the capacity, and kept if a hit; the list is that of
+                        # storing the hits in order, the first max_pairs on an overflow.
+                        slot = ti.min(n_pairs, self.max_pairs)
+                        self.pair_p[b, slot] = ti.min(i, j)
+                        self.pair_q[b, slot] = ti.max(i, j)
+                        n_pairs += ti.select(hit, 1, 0)
+        overflow += ti.max(n_pairs - self.max_pairs, 0)
+        self.n_pairs[b] = ti.min(n_pairs, self.max_pairs)
         self.overflow[b] = overflow
         return overflow
 
