@@ -131,7 +131,7 @@ def main(argv=None) -> int:
     report = {"meta": {"quick": args.quick, "duration": args.duration,
                        "transient": args.transient, "model": args.model,
                        "seed": args.seeds[0], "wall_seconds_2_cores": wall,
-                       "engine_revision": tg.config.ENGINE_REVISION}, "runs": {}}
+                       "engine_revision": configs[0].engine_revision}, "runs": {}}
     written = []
     for k, (law, c) in enumerate(zip(("dry", "wet"), configs)):
         if infos[k]["status"] != 0:

@@ -229,7 +229,7 @@ def main(argv=None) -> int:
     merged, note = merged_ranking(thin, closure_json)
     rows = [r for res in results for r in res.rows]
     meta = {"quick": args.quick, "duration": duration, "transient": transient, "seeds": seeds,
-            "depths": list(depths), "engine_revision": tg.config.ENGINE_REVISION,
+            "depths": list(depths), "engine_revision": base.engine_revision,
             "wall_seconds": time.perf_counter() - t0, "runs": len(rows),
             "run_seconds_2_cores": sum(r.get("wall_seconds", 0.0) for r in rows)}
     md = os.path.join(out_dir, "thin_cell.md")

@@ -48,6 +48,13 @@ from .laws import (
 # flies) and a rebuild test from a bound kept at impacts (engine/skin_bound.py); the model is
 # unchanged, the floating-point path and the rebuild times move (CHANGELOG.md).
 ENGINE_REVISION = 6
+# The sphere engine (engine/spheres/, a config with a ``depth``) counts its own revisions, so a
+# change of its trajectories leaves the 2D engine's results reusable and the other way round;
+# a config's ``engine_revision`` is the one that applies to it.
+# 1 (recorded as 6 until the split): as built (docs/model.md#spheres-in-three-dimensions).
+# 2: the rebuild test without the 0.1 d margin for the coming step's corrections; as in 2D a
+# correction counts once it is made (CHANGELOG.md).
+SPHERE_ENGINE_REVISION = 2
 
 # SimulationConfig.paper(model=...): the paper's stated model, or the best closure of
 # scenes/model_closure.py (docs/closure.md): the dry law with v in mm/s, and eta in Pa s.
@@ -421,6 +428,13 @@ class SimulationConfig(SinusoidalDrive):
         return self.density * math.pi * self.diameter**3 / 6.0
 
     @property
+    def engine_revision(self):
+        """The revision of the engine that runs this config: ``ENGINE_REVISION`` (an int) in
+        2D, ``"spheres-<SPHERE_ENGINE_REVISION>"`` with a depth; results of another revision
+        are not reused or resumed."""
+        return ENGINE_REVISION if self.depth is None else f"spheres-{SPHERE_ENGINE_REVISION}"
+
+    @property
     def dim(self) -> int:
         """Space dimensions: 2 (disks in the x-z plane, ``depth=None``) or 3 (spheres)."""
         return 2 if self.depth is None else 3
@@ -556,7 +570,7 @@ class SimulationConfig(SinusoidalDrive):
     def resolved(self) -> dict:
         """Values derived from the fields that a run actually used (recorded with every output)."""
         return {
-            "engine_revision": ENGINE_REVISION,
+            "engine_revision": self.engine_revision,
             "time_step": self.time_step,
             "steps_per_frame": self.steps_per_frame,
             "rest_velocity": self.resolved_rest_velocity,

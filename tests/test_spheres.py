@@ -353,3 +353,56 @@ def test_a_nan_stops_the_sphere_engine_and_names_the_sphere():
     assert done.tolist() == [0, 4]
     assert codes.tolist() == [STATUS_NAN, 0] and particles[0] == 2
     assert steps[0] <= CHECK_EVERY
+
+
+@pytest.mark.parametrize("law", ["dry", "wet"])
+def test_no_sphere_pair_outside_the_list_comes_closer_than_the_rebuild_test_allows(law):
+    """Step by step through the thin cell at the reference point (sphere revision 2, no margin
+    for the coming step's corrections): every pair closer than (1 + SKIN) d - 2 max_i |u_i - c|
+    is listed, u_i the displacement since the build (the engine's ``build_pos``) and c their
+    mean (any common vector is valid: docs/model.md#spheres-in-three-dimensions); and every
+    contact (closer than d) is listed."""
+    from scipy.spatial import cKDTree
+
+    from taichi_grains.engine.neighbours import SKIN
+    from taichi_grains.engine.spheres import SphereEngine
+    from taichi_grains.simulation import driver
+
+    base = tg.SimulationConfig.paper(law, duration=0.02)
+    c = base.replace(depth=1.25 * base.diameter)
+    start = tg.simulate(c)  # a layer in motion, hit by the bottom
+    eng = SphereEngine(1, c.n_particles, diameter=c.diameter, width=c.width, depth=c.depth,
+                       height=c.height, periodic_y=False, periodic_z=False,
+                       precision=c.precision, chunk_frames=1)
+    cp = start.metadata["checkpoint"]
+    system = driver._system_parameters(c, start.final_position, start.final_velocity,
+                                       checkpoint=cp, start=cp["step"])
+    steps = 300
+    system.update(steps_per_frame=1, frames=steps)
+    eng.load([system])
+    s = eng.state_fields
+    n, reach = c.n_particles, (1 + SKIN) * c.diameter
+    builds0 = eng.counter_values()[0]["list_rebuilds"]
+    checked = contacts = 0
+    for _ in range(steps):
+        assert eng.advance(1)[0] == 1
+        pos = eng.state()[0][0, :n]
+        u = pos - s.build_pos.to_numpy()[0, :n]
+        u[:, 0] -= c.width * np.round(u[:, 0] / c.width)
+        delta = np.sqrt((((u - u.mean(axis=0)) ** 2).sum(axis=1)).max())
+        listed = np.sort(s.cells.pairs(0), axis=1) @ [n, 1]
+        tree = cKDTree(pos + [0.0, 1.0, 1.0], boxsize=[c.width, 1e9, 1e9])
+        near = tree.query_pairs(reach - 2 * delta, output_type="ndarray") @ [n, 1]
+        missing = np.setdiff1d(near, listed)
+        assert missing.size == 0, ([divmod(int(k), n) for k in missing[:5]], delta / c.diameter)
+        touching = tree.query_pairs((1 - 1e-9) * c.diameter, output_type="ndarray") @ [n, 1]
+        missing = np.setdiff1d(touching, listed)
+        assert missing.size == 0, ("unlisted contacts", [divmod(int(k), n) for k in missing])
+        checked += len(near)
+        contacts += len(touching)
+    builds = eng.counter_values()[0]["list_rebuilds"] - builds0
+    eng.free()
+    # The scene tested the claim: many pairs, many builds, and contacts at the ends of steps
+    # (few in the dry layer, whose impacts are resolved within their step).
+    assert checked > 100 * steps and contacts >= 1 and 10 < builds < steps / 2, (
+        checked, contacts, builds)

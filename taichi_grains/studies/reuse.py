@@ -49,7 +49,7 @@ import math
 import os
 from collections.abc import Callable, Mapping, Sequence
 
-from ..config import ENGINE_REVISION, SimulationConfig
+from ..config import SimulationConfig
 from ..errors import ConfigError
 
 __all__ = ["ReuseIndex", "copy_finished", "reuse_index"]
@@ -245,7 +245,7 @@ def reuse_index(reuse, options: Mapping, exclude: str | None = None) -> ReuseInd
                 continue
             try:
                 grid, base, theirs, revision, rows = _read_source(stem)
-                if revision != ENGINE_REVISION or theirs != wanted:
+                if revision != base.engine_revision or theirs != wanted:
                     continue
                 found = []
                 for row in rows:

@@ -22,7 +22,7 @@ from collections.abc import Mapping
 import filelock
 import numpy as np
 
-from ..config import ENGINE_REVISION, SimulationConfig
+from ..config import SimulationConfig
 from ..errors import ConfigError
 from ..io.atomic import atomic_write
 from ..io.npz import READ_ERRORS as NPZ_READ_ERRORS
@@ -216,7 +216,7 @@ def series_path(stem: str, index: int) -> str:
 
 def table_meta(base: SimulationConfig, grid: Mapping, options: Mapping) -> dict:
     return {"base_config": base.to_dict(),
-            "engine_revision": ENGINE_REVISION,
+            "engine_revision": base.engine_revision,
             # A list of pairs: the key order (the product's order) survives sort_keys.
             "grid": [[k, [encode_value(v) for v in vals]] for k, vals in grid.items()],
             "options": dict(options)}

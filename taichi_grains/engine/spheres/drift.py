@@ -13,19 +13,20 @@ u_i = r_i - r_i(build) and any common vector c, |Delta(r_p - r_q)| <= |u_p - c| 
 The layer moves with the container, so c is the mean of the u_i (taken from the step before:
 any common c is exact). With delta = max_i |u_i - c|, the list is rebuilt once
 
-    2 (delta + CORRECTION_MARGIN) > SKIN d,
+    2 delta > SKIN d.
 
-where CORRECTION_MARGIN bounds what the overlap corrections of the coming step can move a
-sphere (a back-off replays at most one step of relative motion, which the config keeps below
-0.1 d; residual pushes are round-off sized).
+The positions the test measures include every correction made so far (back-offs, pushes,
+clamps), as the 2D bound counts them once they are made (engine/skin_bound.py). A correction in
+the coming step's sweep can bring an unlisted pair into contact only when the bound is nearly
+spent; the contact is then at most that correction deep, and the next step's test, which
+measures it, rebuilds the list and resolves it (sphere revision 2; revision 1 kept a 0.1 d
+margin for those corrections, which cost one build in three: docs/model.md).
 """
 
 
 import taichi as ti
 
 from ..neighbours import SKIN
-
-CORRECTION_MARGIN = 0.1  # [d]
 
 
 @ti.data_oriented
@@ -36,7 +37,7 @@ class Drift:
     def __init__(self, state, geometry):
         self.s = state
         self.g = geometry
-        half = 0.5 * SKIN * geometry.d - CORRECTION_MARGIN * geometry.d
+        half = 0.5 * SKIN * geometry.d
         self.rebuild2 = half * half  # [m^2]
 
     @ti.func
