@@ -33,48 +33,61 @@ def random_positions(c) -> np.ndarray:
         raise ConfigError(message)
     rng = np.random.default_rng(c.seed)
     d = c.diameter * (1.0 + PLACEMENT_GAP)
-    lengths = np.array([c.width, c.depth, c.height])
-    periodic = np.array([True, c.periodic_y, c.periodic_z])
+    d2 = d * d
+    lengths = (c.width, c.depth, c.height)
+    periodic = (True, c.periodic_y, c.periodic_z)
     ranges = _centre_ranges(c)
-    lo = np.array([a for a, _ in ranges])
-    span = np.array([b - a for a, b in ranges])
-    shape = np.maximum(1, (lengths // d).astype(int))
-    cell = lengths / shape
+    lo = [a for a, _ in ranges]
+    span = [b - a for a, b in ranges]
+    shape = [max(1, int(length // d)) for length in lengths]
+    cell = [length / k for length, k in zip(lengths, shape)]
+    # Each axis's neighbour cells of a cell index (wrapped, or cut at a wall), made once.
+    around = [[sorted({(k + o) % n if per else k + o for o in (-1, 0, 1)
+                       if per or 0 <= k + o < n}) for k in range(n)]
+              for n, per in zip(shape, periodic)]
     grid: dict[tuple, list[int]] = {}
-    pos = np.empty((c.n_particles, 3))
-    block = rng.random((4096, 3))
+    pos: list[tuple] = []
+    # Candidates come in blocks from one generator, so the result depends only on the seed.
+    # Plain floats in the loop: the same IEEE operations as NumPy's, without its per-call cost.
+    block = rng.random((4096, 3)).tolist()
     used = 0
-    offsets = [(i, j, k) for i in (-1, 0, 1) for j in (-1, 0, 1) for k in (-1, 0, 1)]
     for i in range(c.n_particles):
         for _attempt in range(200_000):
             if used == len(block):
-                block = rng.random((4096, 3))
+                block = rng.random((4096, 3)).tolist()
                 used = 0
-            p = lo + block[used] * span
+            p = [lo[a] + block[used][a] * span[a] for a in range(3)]
             used += 1
-            key = np.minimum((p // cell).astype(int), shape - 1)
-            ok = True
-            for off in offsets:
-                nb = key + off
-                nb = np.where(periodic, nb % shape, nb)
-                for j in grid.get(tuple(nb), ()):
-                    dr = p - pos[j]
-                    dr = np.where(periodic, dr - lengths * np.round(dr / lengths), dr)
-                    if dr @ dr < d * d:
-                        ok = False
-                        break
-                if not ok:
-                    break
-            if ok:
-                pos[i] = p
-                grid.setdefault(tuple(key), []).append(i)
+            key = tuple(min(int(p[a] // cell[a]), shape[a] - 1) for a in range(3))
+            if _clear(p, key, grid, pos, around, lengths, periodic, d2):
+                pos.append(tuple(p))
+                grid.setdefault(key, []).append(i)
                 break
         else:
             raise ConfigError(
                 f"SimulationConfig.n_particles = {c.n_particles} did not fit by random placement"
                 f" (placed {i}; volume fraction {c.volume_fraction:.3f}). Use"
                 " placement='lattice', fewer particles, or a larger cell.")
-    return pos
+    return np.array(pos, dtype=np.float64).reshape(c.n_particles, 3)
+
+
+def _clear(p, key, grid, pos, around, lengths, periodic, d2) -> bool:
+    """Whether a sphere at ``p`` [m] keeps the distance sqrt(``d2``) from every placed one in
+    the cells around ``key`` (minimum image along the periodic axes)."""
+    for kx in around[0][key[0]]:
+        for ky in around[1][key[1]]:
+            for kz in around[2][key[2]]:
+                for j in grid.get((kx, ky, kz), ()):
+                    q = pos[j]
+                    r2 = 0.0
+                    for a in range(3):
+                        dr = p[a] - q[a]
+                        if periodic[a]:
+                            dr = dr - lengths[a] * round(dr / lengths[a])
+                        r2 += dr * dr
+                    if r2 < d2:
+                        return False
+    return True
 
 
 def lattice_positions(c) -> np.ndarray:
