@@ -34,20 +34,25 @@ class Drift:
     """The drift of one engine's systems (``state``: ``SphereState``; ``geometry``:
     ``CellGeometry``)."""
 
-    def __init__(self, state, geometry):
+    def __init__(self, state, geometry, walls=None):
         self.s = state
         self.g = geometry
-        half = 0.5 * SKIN * geometry.d
-        self.rebuild2 = half * half  # [m^2]
+        self.walls = walls  # SphereWalls, None in a box without walls
+        self.has_walls = walls is not None
+        self.skin_length = SKIN * geometry.d  # [m]
 
     @ti.func
-    def advance(self, b, n, dt, g):
-        """Drift system ``b``'s ``n`` spheres by ``dt`` [s] under gravity ``g`` [m/s^2];
-        returns whether the contact list must be rebuilt."""
+    def advance(self, b, n, dt, g, zw):
+        """Drift system ``b``'s ``n`` spheres by ``dt`` [s] under gravity ``g`` [m/s^2], list
+        those now inside a wall (bottom at ``zw`` [m]; ``walls.SphereWalls``); returns whether
+        the contact list must be rebuilt."""
         s = self.s
+        m = 0
         real = s.real
         fall = 0.5 * g * dt * dt
-        moved2 = 0.0
+        # The two largest squared deviations: a pair is at most the sum of its two apart.
+        first2 = 0.0
+        second2 = 0.0
         common = s.mean_shift[b]
         total = ti.Vector([0.0, 0.0, 0.0])
         for i in range(n):
@@ -57,14 +62,24 @@ class Drift:
             r[2] -= fall
             v[2] -= g * dt
             r = self.g.wrap(r)
-            s.pos[b, i] = ti.cast(r, real)
+            stored = ti.cast(r, real)
+            s.pos[b, i] = stored
             s.vel[b, i][2] = ti.cast(v[2], real)
+            if ti.static(self.has_walls):
+                # Branch-free compaction: few spheres touch a wall in a step.
+                inside = ti.select(self.walls.inside_a_wall(ti.cast(stored, ti.f64), zw), 1, 0)
+                s.wall_flag[b, i] = inside
+                s.wall_list[b, m] = i
+                m += inside
             u = self.g.min_image(r - s.build_pos[b, i])
             total += u
             dev = u - common
-            moved2 = ti.max(moved2, dev.dot(dev))
+            dev2 = dev.dot(dev)
+            second2 = ti.max(second2, ti.min(first2, dev2))
+            first2 = ti.max(first2, dev2)
         s.mean_shift[b] = total / ti.max(n, 1)
-        return moved2 > self.rebuild2
+        s.n_wall[b] = m
+        return ti.sqrt(first2) + ti.sqrt(second2) > self.skin_length
 
     @ti.func
     def mark_built(self, b, n):

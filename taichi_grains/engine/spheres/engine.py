@@ -83,9 +83,10 @@ class SphereEngine(EngineHost):
                         pairs_per_particle=PAIRS_PER_SPHERE)
         self.state_fields = s
         self._allocate_frames()
+        walls = None if (periodic_y and periodic_z) else SphereWalls(s, g)
         self._stepper = SphereStepper(
-            state=s, geometry=g, drift=Drift(s, g), pair_sweep=SpherePairSweep(s, g),
-            walls=SphereWalls(s, g), checks=SphereChecks(s, g),
+            state=s, geometry=g, drift=Drift(s, g, walls), pair_sweep=SpherePairSweep(s, g, walls),
+            walls=walls, checks=SphereChecks(s, g),
             record=ti.f32 if self.record_dtype == np.float32 else ti.f64)
 
     def state(self):

@@ -21,20 +21,25 @@ from ..pair_sweep import EPS64
 class SpherePairSweep:
     """The pair sweep of one engine's systems (``state``: ``SphereState``; ``geometry``)."""
 
-    def __init__(self, state, geometry):
+    def __init__(self, state, geometry, walls=None):
         self.s = state
         self.g = geometry
+        self.walls = walls  # SphereWalls (moved spheres are noted), None without walls
+        self.has_walls = walls is not None
         self.d2 = geometry.d ** 2
         self.push_tol = 64.0 * EPS64 * self.d2  # [m^2]
 
     @ti.func
-    def _move(self, b, i, u):
+    def _move(self, b, i, u, zw):
         s = self.s
         s.pos[b, i] = ti.cast(self.g.wrap(ti.cast(s.pos[b, i], ti.f64) + u), s.real)
+        if ti.static(self.has_walls):
+            self.walls.note_moved(b, i, zw)
 
     @ti.func
-    def sweep(self, b, dt):
-        """One sweep over system ``b``'s listed pairs at the end of a step of ``dt`` [s]."""
+    def sweep(self, b, dt, zw):
+        """One sweep over system ``b``'s listed pairs at the end of a step of ``dt`` [s]
+        (the bottom at ``zw`` [m])."""
         s = self.s
         real = s.real
         prm = s.params[b]
@@ -87,8 +92,8 @@ class SpherePairSweep:
                     virial += d * 0.5 * (1.0 + e) * vn
                     if prm.backoff != 0:
                         t_c = contact_time(gdr, g, r2, d2, dt, dt_margin)
-                        self._move(b, p, -j * t_c)
-                        self._move(b, q, j * t_c)
+                        self._move(b, p, -j * t_c, zw)
+                        self._move(b, q, j * t_c, zw)
                         dr -= 2.0 * j * t_c
                         r2 = dr.dot(dr)
                 if r2 < d2 - self.push_tol:
@@ -96,6 +101,6 @@ class SpherePairSweep:
                     if dist > 0.0:
                         n = dr / dist
                     half = 0.5 * (d - dist)
-                    self._move(b, p, half * n)
-                    self._move(b, q, -half * n)
+                    self._move(b, p, half * n, zw)
+                    self._move(b, q, -half * n, zw)
         s.add_sweep_counters(b, max_ov, ov_sum, ov_count, n_coll, virial, energy)

@@ -55,6 +55,11 @@ class SphereState(SystemFields):
         # The mean displacement since the build at the last step [m] (drift.py).
         self.mean_shift = ti.Vector.field(3, ti.f64)
         fb.dense(ti.i, B).place(self.mean_shift)
+        # The spheres inside a wall after this step's drift, and those the pair sweep moved
+        # into one (walls.py): the wall sweep visits these, each once (wall_flag).
+        self.wall_list = per_system(ti.i32, NM)
+        self.wall_flag = per_system(ti.i32, NM)
+        self.n_wall = per_system(ti.i32)
         self.cells = CellList(NM, geometry.lengths, geometry.periodic, reach,
                               cell_capacity=cell_capacity,
                               max_pairs=pairs_per_particle * NM, n_systems=B, builder=fb)

@@ -59,16 +59,16 @@ class SphereStepper(FrameLoop):
         dt = prm.dt
         s.step_count[b] = s.step_count[b] + 1
         t = ti.cast(s.step_count[b], ti.f64) * dt
-        stale = self.drift.advance(b, n, dt, prm.gravity)
-        if s.built[b] == 0 or stale:
-            self.build(b, n)
         zw = 0.0
         vw = 0.0
         if ti.static(not self.g.periodic_z):
             zw = container_z(prm.amplitude, prm.omega, t)
             vw = container_v(prm.amplitude, prm.omega, t)
+        stale = self.drift.advance(b, n, dt, prm.gravity, zw)
+        if s.built[b] == 0 or stale:
+            self.build(b, n)
         for _ in range(prm.n_sweeps):
-            self.pair_sweep.sweep(b, dt)
+            self.pair_sweep.sweep(b, dt, zw)
             if ti.static(not (self.g.periodic_z and self.g.periodic_y)):
                 self.walls.sweep(b, dt, zw, vw)
         if s.step_count[b] % CHECK_EVERY == 0:

@@ -116,22 +116,33 @@ class SphereWalls:
         q_ratio, q_mass, spin_pair = spin_factors(prm.inertia_q, self.g.r)
         # Relative to the bottom and lid a sphere accelerates by -g - z_c'' = -g + omega^2 z_c.
         a_z = -prm.gravity + prm.omega * prm.omega * zw
-        for i in range(prm.n):
-            # Most spheres touch no wall: one load of the position screens them out, and only
-            # a sphere inside a wall takes the impacts (which read it again, in the same order
-            # as before, so the result is bit for bit that of testing every wall).
-            if self._inside_a_wall(b, i, zw):
+        for k in range(s.n_wall[b]):
+            # The drift listed the spheres inside a wall, and the pair sweep those it moved
+            # into one (``note_moved``): any other sphere would pass the test below untouched.
+            # Impacts of different spheres are independent, so visiting the list is the sweep
+            # over all spheres, bit for bit (the wall counters sum in another order).
+            i = s.wall_list[b, k]
+            if self.inside_a_wall(ti.cast(s.pos[b, i], ti.f64), zw):
                 if ti.static(not self.g.periodic_z):
                     self._impact(b, i, 2, zw, vw, a_z, dt, q_ratio, q_mass, 2.0 * spin_pair)
                 if ti.static(not self.g.periodic_y):
                     self._impact(b, i, 1, 0.0, 0.0, 0.0, dt, q_ratio, q_mass, 2.0 * spin_pair)
 
     @ti.func
-    def _inside_a_wall(self, b, i, zw):
-        """Whether sphere ``i``'s centre lies outside [low + a, low + L - a] across a wall axis
-        (the ``pen > 0`` of ``_impact``: lo - p > 0 exactly when p < lo)."""
+    def note_moved(self, b, i, zw):
+        """The pair sweep moved sphere ``i`` (a back-off or a push): list it if it is now
+        inside a wall (bottom at ``zw`` [m]) and not listed yet."""
+        s = self.s
+        if s.wall_flag[b, i] == 0 and self.inside_a_wall(ti.cast(s.pos[b, i], ti.f64), zw):
+            s.wall_flag[b, i] = 1
+            s.wall_list[b, s.n_wall[b]] = i
+            s.n_wall[b] = s.n_wall[b] + 1
+
+    @ti.func
+    def inside_a_wall(self, pos, zw):
+        """Whether a centre at ``pos`` [m] (f64) lies outside [low + a, low + L - a] across a
+        wall axis (the ``pen > 0`` of ``_impact``: lo - p > 0 exactly when p < lo)."""
         r = self.g.r
-        pos = ti.cast(self.s.pos[b, i], ti.f64)
         inside = False
         if ti.static(not self.g.periodic_z):
             inside = (pos[2] < zw + r) | (pos[2] > zw + self.g.Lz - r)
