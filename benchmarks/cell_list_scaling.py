@@ -55,9 +55,8 @@ def main(argv=None):
         if args.sorted:
             cell = np.floor(pos / (1.5 * D)).astype(np.int64)
             pos = pos[np.lexsort((cell[:, 0], cell[:, 1], cell[:, 2]))]
-        cells = CellList(n, lengths, (True, True, False), 1.5 * D, cell_capacity=32,
-                         max_pairs=16 * n)
-        assert cells.build(pos) == 0, "overflow: raise cell_capacity or max_pairs"
+        cells = CellList(n, lengths, (True, True, False), 1.5 * D, max_pairs=16 * n)
+        assert cells.build(pos) == 0, "overflow: raise max_pairs"
         times = []
         for _ in range(args.repeats):
             t0 = time.perf_counter()

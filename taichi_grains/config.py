@@ -35,26 +35,7 @@ from .laws import (
     law_from_dict,
     law_to_dict,
 )
-
-# Bumped whenever a change of the engine changes trajectories; recorded in every output, and a
-# sweep refuses to resume across it (its finished points would no longer match new ones).
-# 3 -> 4: round-off-level changes for speed (one reciprocal for the contact normal, the
-# approach test on g . dr, no residual push below 64 eps d^2 after a back-off, the rebuild
-# shift predicted from the last step); the physics is unchanged (README, "Engine revisions").
-# 4 -> 5: rough spheres (friction, spin) added as a separately compiled kernel; smooth
-# trajectories are bit for bit those of revision 4 (tested: the friction=None kernel is
-# unchanged, and mu = 0 on the rough kernel reproduces it exactly).
-# 5 -> 6: positions as functions of time (engine/flight.py: nothing is stored while a particle
-# flies) and a rebuild test from a bound kept at impacts (engine/skin_bound.py); the model is
-# unchanged, the floating-point path and the rebuild times move (CHANGELOG.md).
-ENGINE_REVISION = 6
-# The sphere engine (engine/spheres/, a config with a ``depth``) counts its own revisions, so a
-# change of its trajectories leaves the 2D engine's results reusable and the other way round;
-# a config's ``engine_revision`` is the one that applies to it.
-# 1 (recorded as 6 until the split): as built (docs/model.md#spheres-in-three-dimensions).
-# 2: the rebuild test without the 0.1 d margin for the coming step's corrections; as in 2D a
-# correction counts once it is made (CHANGELOG.md).
-SPHERE_ENGINE_REVISION = 2
+from .revisions import ENGINE_REVISION, engine_revision  # noqa: F401 (ENGINE_REVISION: tg.config's)
 
 # SimulationConfig.paper(model=...): the paper's stated model, or the best closure of
 # scenes/model_closure.py (docs/closure.md): the dry law with v in mm/s, and eta in Pa s.
@@ -432,7 +413,7 @@ class SimulationConfig(SinusoidalDrive):
         """The revision of the engine that runs this config: ``ENGINE_REVISION`` (an int) in
         2D, ``"spheres-<SPHERE_ENGINE_REVISION>"`` with a depth; results of another revision
         are not reused or resumed."""
-        return ENGINE_REVISION if self.depth is None else f"spheres-{SPHERE_ENGINE_REVISION}"
+        return engine_revision(self.depth)
 
     @property
     def dim(self) -> int:

@@ -16,7 +16,7 @@ import pytest
 PACKAGE = pathlib.Path(__file__).resolve().parents[1] / "taichi_grains"
 
 # Room -> the rooms it may import. "base" is the modules at the top of the package (errors,
-# jsonutil, progress, laws, capacity, config) that everything may use.
+# jsonutil, progress, laws, capacity, revisions, config) that everything may use.
 MAY_IMPORT = {
     "base": {"base"},
     "io": {"base", "io"},
@@ -28,7 +28,7 @@ MAY_IMPORT = {
     "studies": {"base", "io", "simulation", "analysis", "studies"},
     "cli": {"base", "io", "simulation", "analysis", "render", "studies", "cli"},
 }
-BASE = {"errors", "jsonutil", "progress", "laws", "capacity", "config"}
+BASE = {"errors", "jsonutil", "progress", "laws", "capacity", "revisions", "config"}
 # The package root is the public facade: it re-exports from the rooms, and the rooms import
 # its __version__ only.
 ROOT = "taichi_grains"

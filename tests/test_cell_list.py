@@ -1,6 +1,6 @@
 """engine/cell_list.py: the cell list finds exactly the pairs a KD-tree finds (scipy, an
 independent search), in 2D and 3D, across periodic seams and next to walls, and reports
-overflow instead of losing particles or pairs."""
+overflow instead of losing pairs."""
 
 import numpy as np
 import pytest
@@ -45,7 +45,7 @@ def test_the_cell_list_finds_exactly_the_kd_tree_pairs(name):
     lengths, periodic, n = CASES[name]
     reach = 1.5 * D
     rng = np.random.default_rng(len(name))
-    cells = CellList(n, lengths, periodic, reach, cell_capacity=64)
+    cells = CellList(n, lengths, periodic, reach)
     for _ in range(3):
         pos = random_layer(rng, n, lengths, periodic)
         assert cells.build(pos) == 0
@@ -70,20 +70,25 @@ def test_pairs_across_the_periodic_seam_and_at_the_walls():
     assert {tuple(p) for p in cells.pairs().tolist()} == {(0, 1), (2, 3)}
 
 
-def test_a_full_cell_or_a_full_list_is_reported_not_lost_silently():
+def test_a_crowded_cell_loses_nothing_and_a_full_list_is_reported():
+    """The sort has no per-cell capacity: five particles in one cell give all 10 pairs; a list
+    with room for 4 keeps the first 4 of them, in order, and reports the 6 it could not
+    hold."""
     lengths, periodic = (10 * D, 10 * D, 10 * D), (True, True, False)
     crowd = np.full((5, 3), 5 * D) + np.arange(5)[:, None] * 1e-3 * D
-    cells = CellList(5, lengths, periodic, 1.5 * D, cell_capacity=2)
-    assert cells.build(crowd) >= 3  # three particles found their cell full
-    small = CellList(5, lengths, periodic, 1.5 * D, cell_capacity=8, max_pairs=4)
+    cells = CellList(5, lengths, periodic, 1.5 * D)
+    assert cells.build(crowd) == 0
+    every = cells.pairs()
+    assert {tuple(p) for p in every.tolist()} == {(i, j) for i in range(5) for j in range(i + 1, 5)}
+    small = CellList(5, lengths, periodic, 1.5 * D, max_pairs=4)
     assert small.build(crowd) == 10 - 4  # 10 pairs, room for 4
-    assert len(small.pairs()) == 4
+    assert np.array_equal(small.pairs(), every[:4])
 
 
 def test_the_order_of_the_pairs_is_deterministic():
     lengths, periodic, n = CASES["3D wide layer, periodic x and y"]
     pos = random_layer(np.random.default_rng(5), n, lengths, periodic)
-    cells = CellList(n, lengths, periodic, 1.5 * D, cell_capacity=64)
+    cells = CellList(n, lengths, periodic, 1.5 * D)
     cells.build(pos)
     first = cells.pairs()
     cells.build(pos[::-1].copy())

@@ -358,10 +358,11 @@ def test_a_nan_stops_the_sphere_engine_and_names_the_sphere():
 @pytest.mark.parametrize("law", ["dry", "wet"])
 def test_no_sphere_pair_outside_the_list_comes_closer_than_the_rebuild_test_allows(law):
     """Step by step through the thin cell at the reference point (sphere revision 2, no margin
-    for the coming step's corrections): every pair closer than (1 + SKIN) d - 2 max_i |u_i - c|
-    is listed, u_i the displacement since the build (the engine's ``build_pos``) and c their
-    mean (any common vector is valid: docs/model.md#spheres-in-three-dimensions); and every
-    contact (closer than d) is listed."""
+    for the coming step's corrections): every pair closer than (1 + SKIN) d less the sum of
+    the two largest |u_i - c| is listed, u_i the displacement since the build (the engine's
+    ``build_pos``) and c their mean (any common vector is valid:
+    docs/model.md#spheres-in-three-dimensions); and every contact (closer than d) is
+    listed."""
     from scipy.spatial import cKDTree
 
     from taichi_grains.engine.neighbours import SKIN
@@ -389,10 +390,11 @@ def test_no_sphere_pair_outside_the_list_comes_closer_than_the_rebuild_test_allo
         pos = eng.state()[0][0, :n]
         u = pos - s.build_pos.to_numpy()[0, :n]
         u[:, 0] -= c.width * np.round(u[:, 0] / c.width)
-        delta = np.sqrt((((u - u.mean(axis=0)) ** 2).sum(axis=1)).max())
+        # A pair is at most the sum of its two deviations apart: the two largest bound it.
+        delta = np.sort(np.sqrt(((u - u.mean(axis=0)) ** 2).sum(axis=1)))[-2:].sum()
         listed = np.sort(s.cells.pairs(0), axis=1) @ [n, 1]
         tree = cKDTree(pos + [0.0, 1.0, 1.0], boxsize=[c.width, 1e9, 1e9])
-        near = tree.query_pairs(reach - 2 * delta, output_type="ndarray") @ [n, 1]
+        near = tree.query_pairs(reach - delta, output_type="ndarray") @ [n, 1]
         missing = np.setdiff1d(near, listed)
         assert missing.size == 0, ([divmod(int(k), n) for k in missing[:5]], delta / c.diameter)
         touching = tree.query_pairs((1 - 1e-9) * c.diameter, output_type="ndarray") @ [n, 1]

@@ -172,12 +172,13 @@ def _status_error(c: SimulationConfig, code: int, particle: int, value: float, t
                 f" SimulationConfig.dt. More n_sweeps (now {c.n_sweeps}) only reflects it once"
                 " more per step and is no fix.")
     elif code == STATUS_PAIR_OVERFLOW and c.dim == 3:
-        from ..engine.spheres import CELL_CAPACITY, PAIRS_PER_SPHERE
+        from ..engine.spheres import PAIRS_PER_SPHERE
 
-        msg += (f" ({value:.0f} spheres or pairs did not fit: a cell of the cell list holds at"
-                f" most CELL_CAPACITY = {CELL_CAPACITY} spheres and the pair list"
-                f" PAIRS_PER_SPHERE = {PAIRS_PER_SPHERE} pairs per sphere, constants, not"
-                " settings). Non-overlapping spheres need far less, so spheres overlap by a"
+        msg += (f" ({value:.0f} pairs closer than (1 + SKIN) d = {1 + SKIN:g} d did not fit: the"
+                f" pair list holds PAIRS_PER_SPHERE = {PAIRS_PER_SPHERE} pairs per sphere,"
+                f" {PAIRS_PER_SPHERE * c.n_particles} for N = {c.n_particles}, a constant, not a"
+                " setting). Non-overlapping spheres need far less (about 15 per sphere within"
+                f" {1 + SKIN:g} d), so spheres overlap by a"
                 " large fraction of d: the state broke down. Keep InitialState.velocity below"
                 f" {DEFAULT_STEP_FRACTION * c.diameter / c.time_step:.3g} m/s (0.025 d per step"
                 f" at dt = {c.time_step:.4g} s), or use a smaller dt in SimulationConfig.dt.")

@@ -1,5 +1,5 @@
 """Spheres in three dimensions: the engine of ``SimulationConfig(depth=...)``."""
 
-from .engine import CELL_CAPACITY, PAIRS_PER_SPHERE, SphereEngine
+from .engine import PAIRS_PER_SPHERE, SphereEngine
 
-__all__ = ["CELL_CAPACITY", "PAIRS_PER_SPHERE", "SphereEngine"]
+__all__ = ["PAIRS_PER_SPHERE", "SphereEngine"]

@@ -1,7 +1,7 @@
 """Status checks of sphere systems: a NaN, a sphere outside the cell, a sphere too fast.
 
 The codes and limits are those of two dimensions (engine/checks.py); an overflow of the cell
-list (a full cell or a full pair list) stops the system with ``STATUS_PAIR_OVERFLOW``.
+list's pairs (a full pair list) stops the system with ``STATUS_PAIR_OVERFLOW``.
 """
 
 

@@ -75,8 +75,11 @@ class Drift:
             total += u
             dev = u - common
             dev2 = dev.dot(dev)
-            second2 = ti.max(second2, ti.min(first2, dev2))
-            first2 = ti.max(first2, dev2)
+            # Selects, not ti.max / ti.min: those carry NaN handling (a blend per call) that
+            # made this the costliest part of the pass; a NaN stops the system in the checks.
+            second2 = ti.select(dev2 > second2, ti.select(dev2 > first2, first2, dev2),
+                                second2)
+            first2 = ti.select(dev2 > first2, dev2, first2)
         s.mean_shift[b] = total / ti.max(n, 1)
         s.n_wall[b] = m
         return ti.sqrt(first2) + ti.sqrt(second2) > self.skin_length

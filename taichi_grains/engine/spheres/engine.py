@@ -38,9 +38,6 @@ from .walls import SphereWalls
 # Spheres of diameter d that do not overlap: at most 12 touch one, and within (1 + SKIN) d
 # = 1.5 d about 30 centres fit around one (15 pairs per sphere); the capacity leaves room.
 PAIRS_PER_SPHERE = 24
-# A cell is at least 1.5 d wide: non-overlapping spheres fill at most 0.74 of its volume,
-# 1.5^3 / (pi / 6) x 0.74 = 4.8 centres; 32 leaves room for transient overlaps.
-CELL_CAPACITY = 32
 
 
 class SphereEngine(EngineHost):
@@ -79,7 +76,7 @@ class SphereEngine(EngineHost):
         self.record_dtype = np.dtype(record_dtype)
         g = self.geometry
         s = SphereState(self.B, self.NM, g, real=self.real, rough=self.rough,
-                        reach=(1.0 + SKIN) * g.d, cell_capacity=CELL_CAPACITY,
+                        reach=(1.0 + SKIN) * g.d,
                         pairs_per_particle=PAIRS_PER_SPHERE)
         self.state_fields = s
         self._allocate_frames()

@@ -30,7 +30,7 @@ class SphereState(SystemFields):
     dim = 3
 
     def __init__(self, n_systems: int, max_particles: int, geometry, *, real, rough: bool,
-                 reach: float, cell_capacity: int, pairs_per_particle: int):
+                 reach: float, pairs_per_particle: int):
         self.B = int(n_systems)
         self.NM = int(max_particles)
         self.real = real
@@ -61,7 +61,6 @@ class SphereState(SystemFields):
         self.wall_flag = per_system(ti.i32, NM)
         self.n_wall = per_system(ti.i32)
         self.cells = CellList(NM, geometry.lengths, geometry.periodic, reach,
-                              cell_capacity=cell_capacity,
                               max_pairs=pairs_per_particle * NM, n_systems=B, builder=fb)
         self.params = params_module.SystemParams.field()
         fb.dense(ti.i, B).place(self.params)
