@@ -12,8 +12,6 @@ Sizes are compile-time constants of the kernels, as in the 2D engine.
 
 import taichi as ti
 
-from ..geometry import min_image, wrap
-
 
 @ti.data_oriented
 class CellGeometry:
@@ -37,20 +35,21 @@ class CellGeometry:
     @ti.func
     def wrap(self, p):
         """``p`` [m] back into the box along its periodic axes (a step moves far less than one
-        period)."""
-        p[0] = wrap(p[0], self.Lx)
-        if ti.static(self.periodic_y):
-            p[1] = wrap(p[1], self.Ly)
-        if ti.static(self.periodic_z):
-            p[2] = wrap(p[2], self.Lz)
+        period): engine/geometry.wrap's rule by selects, so the drift's loop has no branch
+        (the compiler may then round the moved and wrapped sum differently: round-off only)."""
+        for a in ti.static(range(3)):
+            if ti.static(self.periodic[a]):
+                L = self.lengths[a]
+                p[a] = ti.select(p[a] >= L, p[a] - L, ti.select(p[a] < 0.0, p[a] + L, p[a]))
         return p
 
     @ti.func
     def min_image(self, dr):
-        """The minimum-image separation [m] of a difference ``dr`` [m]."""
-        dr[0] = min_image(dr[0], self.Lx)
-        if ti.static(self.periodic_y):
-            dr[1] = min_image(dr[1], self.Ly)
-        if ti.static(self.periodic_z):
-            dr[2] = min_image(dr[2], self.Lz)
+        """The minimum-image separation [m] of a difference ``dr`` [m]: engine/geometry's
+        min_image rule, by selects."""
+        for a in ti.static(range(3)):
+            if ti.static(self.periodic[a]):
+                L = self.lengths[a]
+                dr[a] = ti.select(dr[a] > 0.5 * L, dr[a] - L,
+                                  ti.select(dr[a] < -0.5 * L, dr[a] + L, dr[a]))
         return dr
