@@ -1,4 +1,5 @@
-"""The ballistic drift of every sphere over one step, and the contact list's rebuild test.
+"""The ballistic drift of every sphere over one step, the contact list's rebuild test, and the
+list of spheres inside a wall.
 
 Between impacts a sphere flies on its exact parabola (docs/model.md#time-step):
 
@@ -11,9 +12,10 @@ come since the last build of the contact list (minimum image), for the rebuild t
 spheres shrank by SKIN d. A displacement common to all spheres changes no distance, so with
 u_i = r_i - r_i(build) and any common vector c, |Delta(r_p - r_q)| <= |u_p - c| + |u_q - c|.
 The layer moves with the container, so c is the mean of the u_i (taken from the step before:
-any common c is exact). With delta = max_i |u_i - c|, the list is rebuilt once
+any common c is exact). With delta_1 >= delta_2 the two largest |u_i - c| (of two different
+spheres, which a pair is), the list is rebuilt once
 
-    2 delta > SKIN d.
+    delta_1 + delta_2 > SKIN d.
 
 The positions the test measures include every correction made so far (back-offs, pushes,
 clamps), as the 2D bound counts them once they are made (engine/skin_bound.py). A correction in
@@ -21,6 +23,9 @@ the coming step's sweep can bring an unlisted pair into contact only when the bo
 spent; the contact is then at most that correction deep, and the next step's test, which
 measures it, rebuilds the list and resolves it (sphere revision 2; revision 1 kept a 0.1 d
 margin for those corrections, which cost one build in three: docs/model.md).
+
+The same pass lists the spheres whose centre now lies inside a wall, for the wall impacts
+(walls.py), so no other pass over the spheres is needed in a step without a build.
 """
 
 

@@ -8,7 +8,7 @@ so the driver runs either: ``load``, ``advance``, ``frames``, ``state``, ``check
 =====================  ==========================================================
 ``geometry.py``        the cell L_x x depth x L_z, its wraps and minimum image
 ``state.py``           the fields; load, checkpoint, restore
-``drift.py``           the ballistic drift and the contact list's rebuild test
+``drift.py``           the ballistic drift, the rebuild test and the wall list
 ``pair_sweep.py``      the Gauss-Seidel sweep over the cell list's pairs
 ``walls.py``           bottom, lid, front and back impacts
 ``checks.py``          NaN, escape, too-fast checks

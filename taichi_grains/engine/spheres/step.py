@@ -2,12 +2,13 @@
 
 One time step of one system (docs/model.md#spheres-in-three-dimensions):
 
-1. the time advances by dt and every sphere drifts on its parabola (drift.py), which also
-   tells whether the contact list must be rebuilt; if so, the cell list is built
+1. the time advances by dt, the container moves (engine/geometry.py) and every sphere drifts
+   on its parabola (drift.py), which also lists the spheres now inside a wall and tells
+   whether the contact list must be rebuilt; if so, the cell list is built
    (engine/cell_list.py), and an overflow stops the system;
-2. ``n_sweeps`` times: a Gauss-Seidel sweep over the listed pairs (pair_sweep.py), then the
-   impacts on bottom and lid (moving with the container, engine/geometry.py) and on the front
-   and back walls (walls.py);
+2. ``n_sweeps`` times: a Gauss-Seidel sweep over the listed pairs (pair_sweep.py; a sphere it
+   moves into a wall joins the wall list), then the impacts of the listed spheres on bottom
+   and lid (moving with the container) and on the front and back walls (walls.py);
 3. the checks (checks.py) every ``CHECK_EVERY`` steps and before every recorded frame.
 
 As in two dimensions the systems loop is the only parallel loop and each system runs serially,
