@@ -199,3 +199,25 @@ def test_a_folder_with_junk_is_searched_around_it(tmp_path):
     assert len(reuse_index(tmp_path / "runs[1]", options)) == 0
     with pytest.raises(tg.ConfigError, match=r"reuse=.*broken.*not a readable sweep table"):
         reuse_index(tmp_path / "broken", options)
+
+
+def test_each_engine_reuses_only_results_of_its_own_revision(tables, monkeypatch, tmp_path):
+    """The engines count their revisions apart (taichi_grains/revisions.py): a new sphere
+    revision leaves the 2D tables reusable, a new 2D revision does not."""
+    from taichi_grains import revisions
+
+    root = tables[0]
+    assert BASE.engine_revision == revisions.ENGINE_REVISION
+    assert BASE.replace(depth=1.25 * D).engine_revision == (
+        f"spheres-{revisions.SPHERE_ENGINE_REVISION}")
+    assert BASE.resolved()["engine_revision"] == BASE.engine_revision
+
+    def copied(name):
+        table = tg.sweep(BASE, out=tmp_path / name, reuse=[root / "source"], gamma=[10.0],
+                         frequency=[50.0], **OPTIONS)
+        return [r["wall_seconds"] == 0.0 for r in table.rows]
+
+    monkeypatch.setattr(revisions, "SPHERE_ENGINE_REVISION", revisions.SPHERE_ENGINE_REVISION + 1)
+    assert copied("after_a_sphere_revision") == [True]
+    monkeypatch.setattr(revisions, "ENGINE_REVISION", revisions.ENGINE_REVISION + 1)
+    assert copied("after_a_2d_revision") == [False]
