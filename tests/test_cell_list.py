@@ -105,3 +105,42 @@ def test_narrow_periodic_axes_and_bad_shapes_are_refused():
     cells = CellList(4, (10 * D, 10 * D), (True, False), 1.5 * D)
     with pytest.raises(ValueError, match="must be \\(n, 2\\)"):
         cells.build(np.zeros((4, 3)))
+
+
+ONE_CELL_AXES = {  # boxes where an axis other than y spans one or two cells (reach 1.5 d)
+    "3D, one cell along z (a shallow layer)": ((30 * D, 1.2 * D, 2.0 * D), (True, False, False)),
+    "3D, one cell along y and z": ((12 * D, 2.0 * D, 2.0 * D), (True, False, False)),
+    "3D, one cell along x (walls)": ((2.0 * D, 4.5 * D, 3.2 * D), (False, True, False)),
+    "3D, 3 x 2 x 1 cells": ((4.5 * D, 3.2 * D, 2.0 * D), (True, False, False)),
+    "2D, one cell along z": ((8 * D, 2.0 * D), (False, False)),
+}
+
+
+@pytest.mark.parametrize("name", list(ONE_CELL_AXES))
+def test_axes_one_or_two_cells_long_lose_no_pair(name):
+    """The half shell keeps each offset on its own axis whichever axes span a single cell (it
+    once swapped x and z, and lost every pair across an x cell boundary of a shallow box)."""
+    lengths, periodic = ONE_CELL_AXES[name]
+    n = 60
+    rng = np.random.default_rng(7)
+    cells = CellList(n, lengths, periodic, 1.5 * D, max_pairs=n * n // 2)  # small, dense boxes
+    for _ in range(3):
+        pos = random_layer(rng, n, lengths, periodic)
+        assert cells.build(pos) == 0
+        found = {tuple(p) for p in cells.pairs().tolist()}
+        assert found == kd_pairs(pos, lengths, periodic, 1.5 * D)
+    assert len(found) > 5
+
+
+def test_a_position_rounded_up_to_the_period_keeps_its_neighbours():
+    """An f32 x just below L is stored as L: it is binned in the last cell, next to which the
+    run table lays out the periodic images, and so meets its neighbours across the seam."""
+    lengths, periodic = (12 * D, 1.25 * D, 6 * D), (True, False, False)
+    x_max = float(np.float32(np.nextafter(12 * D, 0.0)))
+    assert x_max >= 12 * D  # the rounding this test is about
+    pos = np.array([[x_max, 0.6 * D, 3 * D], [0.5 * D, 0.6 * D, 3 * D],
+                    [11.4 * D, 0.6 * D, 3 * D], [-1e-12 * D, 0.6 * D, 1 * D],
+                    [11.8 * D, 0.6 * D, 1 * D]])
+    cells = CellList(5, lengths, periodic, 1.5 * D)
+    assert cells.build(pos) == 0
+    assert {tuple(p) for p in cells.pairs().tolist()} == {(0, 1), (0, 2), (1, 2), (3, 4)}

@@ -26,13 +26,14 @@ is deterministic: it depends only on the positions and the particle indices.
 One ``CellList`` serves ``n_systems`` systems of a batch: ``build_system`` is the ``@ti.func``
 the engine calls inside its systems loop; ``build`` is the host entry for one set of positions.
 
-Positions are in [0, L) along periodic axes (every move of the engine wraps them; the table's
-periodic images, which spare a minimum-image test per candidate, assume it) and in [0, L]
-between walls; a position outside is binned in the nearest cell of a wall axis (the engine's
-checks catch escapes).
+Positions are in [0, L) along periodic axes (every move of the engine wraps them) up to the
+rounding of their storage, and in [0, L] between walls; a position outside is binned in the
+nearest end cell (the engine's checks catch escapes), where the table's periodic images, which
+spare a minimum-image test per candidate, expect it.
 """
 
 
+import itertools
 import math
 
 import numpy as np
@@ -121,8 +122,7 @@ class CellList:
         code (x the fastest digit) lies above it, so each pair of neighbouring cells is met
         from one side only. Along an axis one cell long only offset 0 is used."""
         axes = [range(-1, 2) if n > 1 else range(0, 1) for n in self.shape]
-        offsets = [tuple(o) for o in np.array(np.meshgrid(*axes, indexing="ij")).reshape(
-            self.dim, -1).T[:, ::-1]]
+        offsets = [tuple(int(v) for v in o) for o in itertools.product(*axes)]
         offsets.sort(key=lambda o: sum((v + 1) * 3**a for a, v in enumerate(o)))
         return offsets[offsets.index((0,) * self.dim):]
 
@@ -181,16 +181,12 @@ class CellList:
         for a in ti.static(range(self.dim)):
             # An axis one cell across (a thin cell's depth) is always cell 0: no division.
             if ti.static(self.shape[a] > 1):
+                # Clamped, also along a periodic axis: a position there lies in [0, L) up to
+                # the rounding of its storage (an f32 x just below L may be stored as L), and
+                # an end cell is where the run table's periodic images expect such a position;
+                # wrapping it into the cell at the other end would put it a period away from
+                # its neighbours. The clamp also keeps a NaN (which stops the system) inside.
                 k = ti.cast(ti.floor(p[a] / self.width[a]), ti.i32)
-                if ti.static(self.periodic[a]):
-                    # Along a periodic axis p lies in [0, L) (every move wraps it), so k is in
-                    # [0, n] up to rounding, where one conditional step is the modulo, bit for
-                    # bit (an integer % cost a third of a build); the clamp keeps anything else
-                    # (a NaN, which stops the system) inside the table.
-                    if k >= self.shape[a]:
-                        k -= self.shape[a]
-                    elif k < 0:
-                        k += self.shape[a]
                 c[a] = ti.min(ti.max(k, 0), self.shape[a] - 1)
         return c
 
