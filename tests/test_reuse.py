@@ -221,3 +221,17 @@ def test_each_engine_reuses_only_results_of_its_own_revision(tables, monkeypatch
     assert copied("after_a_sphere_revision") == [True]
     monkeypatch.setattr(revisions, "ENGINE_REVISION", revisions.ENGINE_REVISION + 1)
     assert copied("after_a_2d_revision") == [False]
+
+
+def test_a_sweep_over_depths_records_both_engines_revisions():
+    """A grid whose depths put points on both engines records the revision of each, so a new
+    revision of either makes its table stale; one engine's grid records its own alone."""
+    from taichi_grains import revisions
+    from taichi_grains.studies.table import sweep_revision
+
+    sphere = f"spheres-{revisions.SPHERE_ENGINE_REVISION}"
+    assert sweep_revision(BASE, {"gamma": [10.0, 20.0]}) == revisions.ENGINE_REVISION
+    assert sweep_revision(BASE, {"depth": [1.1 * D, 1.25 * D]}) == sphere
+    assert sweep_revision(BASE.replace(depth=D), {"gamma": [10.0]}) == sphere
+    assert sweep_revision(BASE, {"depth": [None, 1.25 * D]}) == sorted(
+        [revisions.ENGINE_REVISION, sphere], key=str)

@@ -194,9 +194,10 @@ def _consistent(config: SimulationConfig, row: Mapping, series: Mapping,
 
 
 def _read_source(stem: str):
-    """``(grid, base config, analysis options, engine revision, rows)`` of a sweep table;
+    """``(grid, base config, analysis options, the engine revision it records, the one its
+    points would run on now, rows)`` of a sweep table;
     raises ``ConfigError`` (a damaged table, one from another version) or ``OSError``."""
-    from .table import read_table
+    from .table import read_table, sweep_revision
 
     meta, rows = read_table(stem)
     try:
@@ -207,7 +208,7 @@ def _read_source(stem: str):
         raise ConfigError(f"{stem}: its stored config, grid or options cannot be read"
                           f" ({type(err).__name__}: {err})") from None
     return grid, base, {k: options.get(k) for k in ANALYSIS_OPTIONS}, \
-        meta.get("engine_revision"), rows
+        meta.get("engine_revision"), sweep_revision(base, grid), rows
 
 
 def reuse_index(reuse, options: Mapping, exclude: str | None = None) -> ReuseIndex | None:
@@ -244,8 +245,8 @@ def reuse_index(reuse, options: Mapping, exclude: str | None = None) -> ReuseInd
             if skip is not None and os.path.realpath(stem) == skip:
                 continue
             try:
-                grid, base, theirs, revision, rows = _read_source(stem)
-                if revision != base.engine_revision or theirs != wanted:
+                grid, base, theirs, revision, current, rows = _read_source(stem)
+                if revision != current or theirs != wanted:
                     continue
                 found = []
                 for row in rows:

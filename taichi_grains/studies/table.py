@@ -27,6 +27,7 @@ from ..errors import ConfigError
 from ..io.atomic import atomic_write
 from ..io.npz import READ_ERRORS as NPZ_READ_ERRORS
 from ..jsonutil import dumps
+from ..revisions import engine_revision
 from .csv_table import column_type, csv_rows, csv_text, read_csv_table
 from .table_format import (
     EXPECTED_TABLE,
@@ -214,9 +215,16 @@ def table_stem(path) -> str:
 def series_path(stem: str, index: int) -> str:
     return os.path.join(stem + ".points", f"{index:06d}.npz")
 
+def sweep_revision(base: SimulationConfig, grid: Mapping):
+    """The engine revision a sweep's points run on (``SimulationConfig.engine_revision``), or
+    the sorted list of both engines' when the grid's ``depth`` values put points on each."""
+    revisions = {engine_revision(depth) for depth in grid.get("depth", [base.depth])}
+    return revisions.pop() if len(revisions) == 1 else sorted(revisions, key=str)
+
+
 def table_meta(base: SimulationConfig, grid: Mapping, options: Mapping) -> dict:
     return {"base_config": base.to_dict(),
-            "engine_revision": base.engine_revision,
+            "engine_revision": sweep_revision(base, grid),
             # A list of pairs: the key order (the product's order) survives sort_keys.
             "grid": [[k, [encode_value(v) for v in vals]] for k, vals in grid.items()],
             "options": dict(options)}
