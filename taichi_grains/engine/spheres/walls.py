@@ -109,8 +109,8 @@ class SphereWalls:
 
     @ti.func
     def sweep(self, b, dt, zw, vw):
-        """Every sphere of system ``b`` against the walls (bottom at ``zw`` [m] moving with
-        ``vw`` [m/s])."""
+        """The spheres of system ``b`` inside a wall (the wall list of this step) against the
+        walls (bottom at ``zw`` [m] moving with ``vw`` [m/s])."""
         s = self.s
         prm = s.params[b]
         q_ratio, q_mass, spin_pair = spin_factors(prm.inertia_q, self.g.r)
