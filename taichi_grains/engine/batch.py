@@ -108,7 +108,7 @@ class BatchEngine(EngineHost):
         self._stepper = Stepper(
             state=s, geometry=g, flight=flight, bound=bound, pairs=PairList(s, g),
             wall_candidates=candidates,
-            pair_sweep=PairSweep(s, g, flight, bound, candidates),
+            pair_sweep=PairSweep(s, g, flight, bound),
             walls=WallSweep(s, g, flight, bound, candidates), checks=Checks(s, g, flight),
             record=ti.f32 if self.record_dtype == np.float32 else ti.f64)
 

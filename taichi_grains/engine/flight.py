@@ -73,13 +73,17 @@ class Flight:
     @ti.func
     def kick(self, b, i, jx, jz, tau):
         """Change particle ``i``'s velocity by (jx, jz) [m/s] at ``tau`` [s] after the origin,
-        keeping its position there."""
+        keeping its position there; returns the new intercept velocity (V_x, V_z) [m/s] as
+        stored, so the caller needs no reload."""
         s = self.s
         real = s.real
-        s.vx[b, i] = ti.cast(s.vx[b, i] + jx, real)
-        s.vz[b, i] = ti.cast(s.vz[b, i] + jz, real)
+        vx = ti.cast(s.vx[b, i] + jx, real)
+        vz = ti.cast(s.vz[b, i] + jz, real)
+        s.vx[b, i] = vx
+        s.vz[b, i] = vz
         s.x[b, i] = ti.cast(s.x[b, i] - jx * tau, real)
         s.z[b, i] = ti.cast(s.z[b, i] - jz * tau, real)
+        return ti.cast(vx, ti.f64), ti.cast(vz, ti.f64)
 
     @ti.func
     def shift(self, b, i, ux, uz):

@@ -22,6 +22,7 @@ import taichi as ti
 from .friction import spin_factors
 from .laws import impact_restitution
 from .pair_impulse import contact_time, normal_velocity, rough_impulse, smooth_impulse
+from .skin_bound import relative_speed2
 
 EPS64 = float(np.finfo(np.float64).eps)
 
@@ -30,41 +31,37 @@ EPS64 = float(np.finfo(np.float64).eps)
 class PairSweep:
     """The pair sweep of one engine's systems (``state``; ``geometry``; ``flight``: the
     ``Flight`` the positions are read from; ``bound``: the ``SkinBound`` told of every velocity
-    change and correction; ``walls``: the ``WallCandidates`` that a moved particle is added
-    to)."""
+    change and correction)."""
 
-    def __init__(self, state, geometry, flight, bound, wall_candidates):
+    def __init__(self, state, geometry, flight, bound):
         self.s = state
         self.g = geometry
         self.flight = flight
         self.bound = bound
-        self.walls = wall_candidates
         self.d2 = geometry.d ** 2
         self.push_tol = 64.0 * EPS64 * self.d2  # [m^2], ~1e-14 d^2
 
     @ti.func
-    def _move_apart(self, b, p, q, ux, uz, zw, tau, g):
-        # p moves by +u, q by -u [m]; both are told to the wall candidates. Returns the larger
-        # of the two particles' corrections since the build (for the rebuild bound).
+    def _move_apart(self, b, p, q, ux, uz):
+        # p moves by +u, q by -u [m]. Returns the larger of the two particles' corrections
+        # since the build, for the rebuild bound (which also keeps the wall candidates valid:
+        # engine/wall_candidates.py).
         self.flight.shift(b, p, ux, uz)
         self.flight.shift(b, q, -ux, -uz)
         length = ti.abs(ux) + ti.abs(uz)  # >= |u|
-        jump = ti.max(self.bound.add_jump(b, p, length), self.bound.add_jump(b, q, length))
-        self.walls.note_moved(b, p, zw, tau, g)
-        self.walls.note_moved(b, q, zw, tau, g)
-        return jump
+        return ti.max(self.bound.add_jump(b, p, length), self.bound.add_jump(b, q, length))
 
     @ti.func
-    def sweep(self, b, dt, zw, tau, g):
-        """One sweep over system ``b``'s listed pairs (step ``dt`` [s], bottom ``zw`` [m],
-        ``tau`` [s] after the flights' origin, gravity ``g`` [m/s^2])."""
+    def sweep(self, b, dt, tau):
+        """One sweep over system ``b``'s listed pairs (step ``dt`` [s], ``tau`` [s] after the
+        flights' origin)."""
         s = self.s
         q_ratio, q_mass, spin_pair = spin_factors(s.params[b].inertia_q, self.g.r)
-        self._sweep(b, dt, zw, tau, g, s.params[b].e_t, s.params[b].v_rest, s.params[b].pair_law,
+        self._sweep(b, dt, tau, s.params[b].e_t, s.params[b].v_rest, s.params[b].pair_law,
                     s.params[b].backoff, s.params[b].pair_friction, q_ratio, q_mass, spin_pair)
 
     @ti.func
-    def _sweep(self, b, dt, zw, tau, gravity, e_t, v_rest, law, backoff, friction, q_ratio,
+    def _sweep(self, b, dt, tau, e_t, v_rest, law, backoff, friction, q_ratio,
                q_mass, spin_pair):
         s = self.s
         real = s.real
@@ -123,16 +120,15 @@ class PairSweep:
                     else:
                         j, loss = smooth_impulse(g, n, un, e, e_t)
                         energy -= loss
-                    self.flight.kick(b, p, -j[0], -j[1], tau)
-                    self.flight.kick(b, q, j[0], j[1], tau)
-                    speed2 = ti.max(speed2, ti.max(self.bound.speed2_of(b, p, cx, cz),
-                                                   self.bound.speed2_of(b, q, cx, cz)))
+                    vpx, vpz = self.flight.kick(b, p, -j[0], -j[1], tau)
+                    vqx, vqz = self.flight.kick(b, q, j[0], j[1], tau)
+                    speed2 = ti.max(speed2, ti.max(relative_speed2(vpx, vpz, cx, cz),
+                                                   relative_speed2(vqx, vqz, cx, cz)))
                     n_coll += 1.0
                     virial += d * 0.5 * (1.0 + e) * vn
                     if backoff != 0:
                         t_c = contact_time(gdr, g, r2, d2, dt, dt_margin)
-                        jump = ti.max(jump, self._move_apart(b, q, p, j[0] * t_c, j[1] * t_c,
-                                                             zw, tau, gravity))
+                        jump = ti.max(jump, self._move_apart(b, q, p, j[0] * t_c, j[1] * t_c))
                         dx -= 2.0 * j[0] * t_c
                         dz -= 2.0 * j[1] * t_c
                         r2 = dx * dx + dz * dz
@@ -145,8 +141,7 @@ class PairSweep:
                         nx_ = dx / dist
                         nz_ = dz / dist
                     half = 0.5 * (d - dist)
-                    jump = ti.max(jump, self._move_apart(b, p, q, half * nx_, half * nz_, zw,
-                                                         tau, gravity))
+                    jump = ti.max(jump, self._move_apart(b, p, q, half * nx_, half * nz_))
         s.speed2[b] = speed2
         s.jump_max[b] = jump
         s.add_sweep_counters(b, max_ov, ov_sum, ov_count, n_coll, virial, energy)

@@ -20,11 +20,20 @@ rebuilt once
 until then no pair that was not listed can have come into contact. c is the centre of the
 range of the V_k at the build, which makes R small. The test costs a few operations per step
 and per impact, and no pass over the particles; the sweeps keep R^2 and J_max in registers
-(``speed2_of``, ``add_jump``) and store them once per sweep.
+(``relative_speed2``, ``add_jump``) and store them once per sweep.
 """
 
 
 import taichi as ti
+
+
+@ti.func
+def relative_speed2(vx, vz, cx, cz):
+    """|V - c|^2 [m^2/s^2] of an intercept velocity (``vx``, ``vz``) in the frame moving with
+    (``cx``, ``cz``) [m/s]."""
+    ux = vx - cx
+    uz = vz - cz
+    return ux * ux + uz * uz
 
 
 @ti.data_oriented
@@ -69,9 +78,7 @@ class SkinBound:
     def speed2_of(self, b, i, cx, cz):
         """|V_i - c|^2 [m^2/s^2] of particle ``i`` (frame velocity ``cx``, ``cz`` [m/s])."""
         s = self.s
-        ux = ti.cast(s.vx[b, i], ti.f64) - cx
-        uz = ti.cast(s.vz[b, i], ti.f64) - cz
-        return ux * ux + uz * uz
+        return relative_speed2(ti.cast(s.vx[b, i], ti.f64), ti.cast(s.vz[b, i], ti.f64), cx, cz)
 
     @ti.func
     def add_jump(self, b, i, length):
@@ -87,6 +94,12 @@ class SkinBound:
         """One step ``dt`` [s] of flight at the present running maximum speed."""
         s = self.s
         s.travel[b] = s.travel[b] + ti.sqrt(s.speed2[b]) * dt
+
+    @ti.func
+    def deviation(self, b):
+        """T + J_max [m]: the bound on any particle's deviation from the frame now."""
+        s = self.s
+        return s.travel[b] + s.jump_max[b]
 
     @ti.func
     def exceeded(self, b):

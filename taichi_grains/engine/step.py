@@ -10,7 +10,8 @@ One time step of one system (docs/model.md#time-step):
    built (engine/neighbours.py); the wall candidates are remade if the pair list was, or if the
    frame and the container moved too far (engine/wall_candidates.py);
 3. ``n_sweeps`` times: a Gauss-Seidel sweep over the pairs (engine/pair_sweep.py), then the
-   bottom and lid impacts (engine/walls.py); each impact gives new flights and tells the bound;
+   bottom and lid impacts (engine/walls.py), on wall candidates made again first if the
+   sweep's corrections have outgrown them; each impact gives new flights and tells the bound;
 4. the checks (engine/checks.py) every ``CHECK_EVERY`` steps and before every recorded frame.
 
 The systems loop is the only parallel loop; everything inside a system is serial (the sequential
@@ -112,13 +113,16 @@ class Stepper(FrameLoop):
             self.build(b, n, zw)
             rebuilt = True
         tau = self.flight.elapsed(b, dt)
+        s_z = 0.0
         if ti.static(not self.g.periodic_z):
             s_z = self.bound.frame_shift_z(b, tau, g)
             if rebuilt or self.wall_candidates.expired(b, s_z, zw):
                 self.wall_candidates.make(b, n, zw, s_z, tau, g)
         for _ in range(s.params[b].n_sweeps):
-            self.pair_sweep.sweep(b, dt, zw, tau, g)
+            self.pair_sweep.sweep(b, dt, tau)
             if ti.static(not self.g.periodic_z):
+                if self.wall_candidates.outgrown(b, self.bound.deviation(b)):
+                    self.wall_candidates.make(b, n, zw, s_z, tau, g)
                 self.walls.sweep(b, dt, zw, vw, tau)
         if s.step_count[b] % CHECK_EVERY == 0:
             self.checks.all(b)
@@ -173,7 +177,7 @@ class Stepper(FrameLoop):
             g = s.params[b].gravity
             tau = self.flight.elapsed(b, dt)
             if ti.static(not self.g.periodic_z):
-                # The pair sweep adds to the wall candidates, and the walls visit them.
+                # The walls visit the wall candidates.
                 if s.n_wall[b] < 0:
                     self.wall_candidates.make(b, n, s.bottom_now(self.g, b), 0.0, tau, g)
             for _ in range(reps):
@@ -182,7 +186,7 @@ class Stepper(FrameLoop):
                 elif part == 1:
                     self.pairs.build(b, n, s.bottom_now(self.g, b))
                 elif part == 2:
-                    self.pair_sweep.sweep(b, dt, s.bottom_now(self.g, b), tau, g)
+                    self.pair_sweep.sweep(b, dt, tau)
                 elif part == 3:
                     if ti.static(not self.g.periodic_z):
                         t = ti.cast(s.step_count[b], ti.f64) * dt

@@ -4,14 +4,15 @@ The wall sweep (engine/walls.py) visits this list, not all N. The list holds eve
 within WALL_REACH = 2 SKIN d + WALL_SLACK d of touching a wall when it is made. A particle not
 listed moves, until the next pair-list build, by at most 2 SKIN d plus the change of the common
 shift: by the rebuild bound (engine/skin_bound.py), its deviation from the freely falling frame
-stays below SKIN d, at the list's making and now. So the list holds while that frame and the
-container have together moved less than WALL_SLACK d since it was made
-(docs/model.md#wall-candidates).
+is at most T + J_max, which is below SKIN d/2 when the list is made at the start of a step, and
+below SKIN d now as long as the pair sweep's corrections have not carried T + J_max to SKIN d
+(``outgrown``). So the list holds while that frame and the container have together moved less
+than WALL_SLACK d since it was made (docs/model.md#wall-candidates).
 
-It is made again at every pair-list build and whenever that budget is spent; a particle that
-the pair sweep moves (a back-off or a push, which no bound covers) is added if it is then near a
-wall. Wall impacts of different particles are independent, so the result is that of the sweep
-over all particles, bit for bit (tests/test_wall_candidates.py).
+It is made again at every pair-list build, whenever that budget is spent, and before a wall
+sweep whose pair sweep has outgrown it (then the bound fails too, and the next step builds the
+pair list). Wall impacts of different particles are independent, so the result is that of the
+sweep over all particles, bit for bit (tests/test_wall_candidates.py).
 """
 
 
@@ -41,6 +42,7 @@ class WallCandidates:
         d = geometry.d
         # WALL_TINY covers the round-off of the tests, f32 storage included.
         self.tiny = 1e-4 * d
+        self.skin_length = float(skin_length)
         self.reach = 2.0 * skin_length + WALL_SLACK * d
         self.hold = WALL_SLACK * d - self.tiny
 
@@ -69,15 +71,8 @@ class WallCandidates:
                 or ti.abs(s_z - s.wall_ref[b, 0]) + ti.abs(zw - s.wall_ref[b, 1]) >= self.hold)
 
     @ti.func
-    def note_moved(self, b, i, zw, tau, g):
-        """The pair sweep moved particle ``i`` (a back-off or a push), which the list's bound
-        does not cover: list it if it is now near a wall (bottom at ``zw`` [m]) and not listed
-        yet (``tau`` [s] after the flights' origin, gravity ``g`` [m/s^2])."""
-        if ti.static(not self.g.periodic_z):
-            s = self.s
-            _, zi = self.flight.position(b, i, tau, g)
-            if s.wall_flag[b, i] == 0 and near_wall(zi, zw, self.g.r,
-                                                    self.g.Lz, self.tiny) != 0:
-                s.wall_flag[b, i] = 1
-                s.wall_list[b, s.n_wall[b]] = i
-                s.n_wall[b] = s.n_wall[b] + 1
+    def outgrown(self, b, deviation):
+        """True if the list must be made again before the walls: the pair sweep's corrections
+        have brought the rebuild bound's ``deviation`` T + J_max [m] (engine/skin_bound.py)
+        to SKIN d, past what the list's reach allows for (module docstring)."""
+        return deviation >= self.skin_length - self.tiny
